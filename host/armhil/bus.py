@@ -1,0 +1,96 @@
+"""Bus selection, safe by construction.
+
+Where vcan0 exists everything uses SocketCAN on it. Elsewhere the stack runs
+on python-can's udp_multicast inside a private network namespace
+(scripts/armhil-ns). udp_multicast sends through the default route, so this
+module refuses to open it while any non-loopback interface is up: frames can
+then only ever reach the namespace's loopback.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import can
+
+from . import ArmhilError
+from . import config as _config
+
+IFF_UP = 0x1
+IFF_LOOPBACK = 0x8
+SYS_NET = Path("/sys/class/net")
+
+
+def interfaces_up_not_loopback(sys_net: Path = SYS_NET) -> list[str]:
+    """Names of network interfaces that are up and are not loopback."""
+    found = []
+    for dev in sorted(sys_net.iterdir()) if sys_net.exists() else []:
+        try:
+            flags = int((dev / "flags").read_text().strip(), 16)
+        except (OSError, ValueError):
+            continue
+        if flags & IFF_UP and not flags & IFF_LOOPBACK:
+            found.append(dev.name)
+    return found
+
+
+def socketcan_available(channel: str) -> bool:
+    return (SYS_NET / channel).exists()
+
+
+def resolve(interface: str | None = None, channel: str | None = None) -> tuple[str, str]:
+    """(interface, channel) from the arguments > ARMHIL_INTERFACE/ARMHIL_CHANNEL > configs/bus.toml."""
+    cfg = _config.bus()
+    interface = interface or os.environ.get("ARMHIL_INTERFACE") or cfg.get("interface", "auto")
+    channel = channel or os.environ.get("ARMHIL_CHANNEL")
+    if interface == "auto":
+        if socketcan_available(cfg["socketcan_channel"]):
+            interface = "socketcan"
+        else:
+            interface = "udp_multicast"
+    if not channel:
+        channel = cfg["socketcan_channel"] if interface == "socketcan" else cfg["udp_group"]
+    if interface not in ("socketcan", "udp_multicast", "virtual"):
+        raise ArmhilError(f"unsupported interface {interface!r} (use socketcan, udp_multicast or auto)")
+    return interface, channel
+
+
+def allow_real_network_from_env() -> bool:
+    return os.environ.get("ARMHIL_ALLOW_REAL_NETWORK", "") == "1"
+
+
+def check_isolated(allow_real_network: bool = False) -> None:
+    """Raise unless udp_multicast traffic can only reach loopback."""
+    if allow_real_network or allow_real_network_from_env():
+        return
+    up = interfaces_up_not_loopback()
+    if up:
+        raise ArmhilError(
+            "refusing udp_multicast: non-loopback interface(s) up ("
+            + ", ".join(up)
+            + "); run inside the armhil namespace (scripts/armhil-ns run -- ...) "
+            "or pass --allow-real-network"
+        )
+
+
+def open_bus(interface: str | None = None, channel: str | None = None,
+             allow_real_network: bool = False, **kwargs) -> can.BusABC:
+    """Open the project's bus. Only the CLIs and test fixtures call this."""
+    interface, channel = resolve(interface, channel)
+    if interface == "udp_multicast":
+        check_isolated(allow_real_network)
+        kwargs.setdefault("port", int(_config.bus().get("udp_port", 43113)))
+        kwargs.setdefault("hop_limit", 1)
+        kwargs.setdefault("fd", False)
+    try:
+        return can.Bus(interface=interface, channel=channel, **kwargs)
+    except (can.CanError, OSError) as e:
+        raise ArmhilError(f"cannot open {interface} bus on {channel}: {e}") from None
+
+
+def link_spec(interface: str, channel: str) -> str:
+    """The firmware's --can argument for the same bus."""
+    if interface == "udp_multicast":
+        return f"udp_multicast:{channel}:{int(_config.bus().get('udp_port', 43113))}"
+    return f"{interface}:{channel}"
