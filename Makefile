@@ -64,7 +64,7 @@ $(BUILD)/libfwcore.so: $(CORE_OBJS) $(GEN_OBJ)
 	$(CC) -shared -Wl,--gc-sections -o $@ $^
 
 $(BUILD)/armfw: $(PORT_OBJS) $(BUILD)/libfwcore.a
-	$(CC) -Wl,--gc-sections -o $@ $(PORT_OBJS) $(BUILD)/libfwcore.a
+	$(CC) -Wl,--gc-sections -o $@ $(PORT_OBJS) $(BUILD)/libfwcore.a -lm
 
 test: all
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q

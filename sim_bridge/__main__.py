@@ -1,2 +1,121 @@
-def main():
-    raise SystemExit("not yet")
+"""`armhil-plant` / `python -m sim_bridge`: the PyBullet arm on the CAN bus.
+
+    armhil-plant [-i IFACE] [-c CHANNEL] [--node N] [--lockstep] [--payload KG]
+                 [--home Q0 Q1 Q2] [--duration S] [--robot PATH] [--gui] [--quiet]
+
+Bus defaults come from armhil.bus.resolve (environment, then configs/bus.toml);
+udp_multicast is refused while a non-loopback interface is up unless
+--allow-real-network. Runs until --duration simulated seconds, or SIGINT/SIGTERM,
+then closes the bus and exits 0. Prints one line at start (stdout) and,
+unless --quiet, one line of counters at the end (stderr). Errors: one line,
+exit 2 (--debug shows the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+
+from armhil import ArmhilError, config
+from armhil import bus as armbus
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="armhil-plant",
+                                 description="PyBullet plant of the 3-DOF arm, on the armhil CAN bus.")
+    ap.add_argument("-i", "--interface", help="python-can interface: socketcan, udp_multicast or auto "
+                    "(default: $ARMHIL_INTERFACE, then configs/bus.toml)")
+    ap.add_argument("-c", "--channel", help="channel: vcan0, or the udp_multicast group "
+                    "(default: $ARMHIL_CHANNEL, then configs/bus.toml)")
+    ap.add_argument("--port", type=int, help="udp_multicast port (default configs/bus.toml udp_port)")
+    ap.add_argument("--allow-real-network", action="store_true",
+                    help="allow udp_multicast with a non-loopback interface up (frames may leave the machine)")
+    ap.add_argument("--node", type=int, default=None, help="node id 0..15 (default configs/bus.toml node)")
+    ap.add_argument("--lockstep", action="store_true",
+                    help="one physics tick per torque frame answering it (default: real time, 1 kHz)")
+    ap.add_argument("--payload", type=float, metavar="KG", help="end-effector mass (default [mass] ee_mass_kg)")
+    ap.add_argument("--home", type=float, nargs=3, metavar=("Q0", "Q1", "Q2"),
+                    help="starting joint angles in rad (default [home] q_rad)")
+    ap.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
+    ap.add_argument("--robot", metavar="PATH", help="robot config (default configs/robot.toml)")
+    ap.add_argument("--rates", metavar="PATH", help="rates config (default configs/rates.toml)")
+    ap.add_argument("--gui", action="store_true", help="PyBullet GUI (needs $DISPLAY)")
+    ap.add_argument("--quiet", action="store_true", help="no summary line at exit")
+    ap.add_argument("--stats-json", metavar="PATH", help="write the run's counters as JSON at exit")
+    ap.add_argument("--debug", action="store_true", help="show tracebacks")
+    return ap
+
+
+def _run(args) -> int:
+    robot_cfg = config.robot(args.robot)
+    rates = config.rates(args.rates)
+    node = args.node if args.node is not None else int(config.bus().get("node", 1))
+    if not 0 <= node <= 15:
+        raise ValueError(f"--node must be 0..15, got {node}")
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration must be > 0, got {args.duration}")
+    if args.payload is not None and not args.payload >= 0:
+        raise ValueError(f"--payload must be >= 0 kg, got {args.payload}")
+
+    from .bridge import run_bridge  # pybullet is imported here, not at start-up
+    from .plant import Plant
+
+    interface, channel = armbus.resolve(args.interface, args.channel)
+    kwargs = {}
+    if interface == "udp_multicast" and args.port is not None:
+        kwargs["port"] = args.port
+    plant = Plant(robot_cfg, payload_kg=args.payload, home=args.home, gui=args.gui)
+    try:
+        bus = armbus.open_bus(interface, channel, allow_real_network=args.allow_real_network, **kwargs)
+    except BaseException:
+        plant.close()
+        raise
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    mode = "lockstep" if args.lockstep else "realtime"
+    port = f":{kwargs.get('port', config.bus().get('udp_port', 43113))}" if interface == "udp_multicast" else ""
+    print(f"armhil-plant: mode={mode} bus={interface}:{channel}{port} node={node} "
+          f"payload={plant.params.ee_mass_kg:g}kg home={[round(float(x), 4) for x in plant.home]} "
+          f"duration={'inf' if args.duration is None else f'{args.duration:g}s'}", flush=True)
+    try:
+        stats = run_bridge(bus, plant, node=node, lockstep=args.lockstep, duration_s=args.duration,
+                           ee_divider=int(rates.get("plant_ee_divider", 10)), stop=stop)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        bus.shutdown()
+        plant.close()
+    if not args.quiet:
+        rate = stats.ticks / stats.wall_s if stats.wall_s > 0 else 0.0
+        print(f"armhil-plant: stopped after {stats.ticks} ticks ({stats.ticks * 1e-3:.3f} s simulated, "
+              f"{stats.wall_s:.3f} s wall, {rate:.0f} ticks/s); stale={stats.stale_torque} "
+              f"resends={stats.resends} overruns={stats.overruns} torque_timeouts={stats.torque_timeouts} "
+              f"send_errors={stats.send_errors}", file=sys.stderr, flush=True)
+    if args.stats_json:
+        with open(args.stats_json, "w") as f:
+            json.dump(stats.as_dict(), f, indent=1)
+    return 0
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return _run(args)
+    except (ArmhilError, ValueError, OSError) as e:
+        if args.debug:
+            raise
+        print(f"armhil-plant: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -10,33 +10,46 @@ then only ever reach the namespace's loopback.
 from __future__ import annotations
 
 import os
-from pathlib import Path
-
 import can
 
 from . import ArmhilError
 from . import config as _config
 
+import fcntl
+import socket
+import struct
+
 IFF_UP = 0x1
 IFF_LOOPBACK = 0x8
-SYS_NET = Path("/sys/class/net")
+SIOCGIFFLAGS = 0x8913
 
 
-def interfaces_up_not_loopback(sys_net: Path = SYS_NET) -> list[str]:
-    """Names of network interfaces that are up and are not loopback."""
+def _if_flags(sock: socket.socket, name: str) -> int:
+    req = struct.pack("16sh22x", name.encode()[:15], 0)
+    return struct.unpack("16sh22x", fcntl.ioctl(sock.fileno(), SIOCGIFFLAGS, req))[1]
+
+
+def interfaces_up_not_loopback() -> list[str]:
+    """Names of this network namespace's interfaces that are up and not loopback.
+
+    Asks the kernel (if_nameindex + SIOCGIFFLAGS), not /sys/class/net: sysfs
+    shows the namespace it was mounted in, which inside `unshare --net` is the
+    host's.
+    """
     found = []
-    for dev in sorted(sys_net.iterdir()) if sys_net.exists() else []:
-        try:
-            flags = int((dev / "flags").read_text().strip(), 16)
-        except (OSError, ValueError):
-            continue
-        if flags & IFF_UP and not flags & IFF_LOOPBACK:
-            found.append(dev.name)
-    return found
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        for _, name in socket.if_nameindex():
+            try:
+                flags = _if_flags(sock, name)
+            except OSError:
+                continue
+            if flags & IFF_UP and not flags & IFF_LOOPBACK:
+                found.append(name)
+    return sorted(found)
 
 
 def socketcan_available(channel: str) -> bool:
-    return (SYS_NET / channel).exists()
+    return channel in {name for _, name in socket.if_nameindex()}
 
 
 def resolve(interface: str | None = None, channel: str | None = None) -> tuple[str, str]:

@@ -28,17 +28,58 @@ typedef struct fw_can_link fw_can_link_t;
 fw_can_link_t *fw_link_open(const char *spec, bool allow_real_network,
                             char *err, size_t err_len);
 
-/* 0 on success, negative errno on failure. */
+/* 0 on success, negative errno on failure: -EINVAL for a frame the bus cannot
+ * carry (unknown flag bits, id >= 2^11 / 2^29, len > 8 / 64, remote + FD or
+ * remote + error), -EPROTONOSUPPORT for an FD frame on a SocketCAN interface
+ * without CAN FD, else the socket's errno (-ENOBUFS: TX queue full). */
 int fw_link_send(fw_can_link_t *link, const fw_can_frame_t *frame);
 
 /* Waits up to timeout_us (0: poll, <0: forever).
  * Returns 1 with a frame, 0 on timeout, -EBADMSG for a datagram/frame that
- * could not be decoded (counted by the caller), other negative errno on error. */
+ * could not be decoded (counted by the caller), other negative errno on error.
+ * A signal that interrupts the wait returns -EINTR (so a SIGINT/SIGTERM handler
+ * that sets a flag is seen promptly); the caller may simply call again.
+ * Own frames are dropped inside and do not end the wait early. */
 int fw_link_recv(fw_can_link_t *link, fw_can_frame_t *frame, int64_t timeout_us);
 
-/* File descriptor for poll(); -1 if none. */
+/* File descriptor for poll() (readable when a frame may be waiting; a call to
+ * fw_link_recv(..., 0) then returns 1, or 0 if it was an own frame); -1 if none. */
 int fw_link_fd(const fw_can_link_t *link);
 
+/* Closes the sockets and frees the link; NULL is ignored. */
 void fw_link_close(fw_can_link_t *link);
+
+/* ---- Port-internal: the back-end table (can_socketcan.c, can_udpmc.c) ----
+ * fw_link_open() parses the spec and picks a table; the functions above only
+ * dispatch. Not for use outside firmware/port/linux and its tests. */
+typedef struct {
+    const char *name;                                   /* "socketcan", ... */
+    int  (*send)(void *impl, const fw_can_frame_t *frame);
+    int  (*recv)(void *impl, fw_can_frame_t *frame, int64_t timeout_us);
+    int  (*fd)(const void *impl);
+    void (*close)(void *impl);
+} fw_link_ops_t;
+
+extern const fw_link_ops_t fw_link_socketcan_ops;
+extern const fw_link_ops_t fw_link_udpmc_ops;
+
+/* ifname: 1..IFNAMSIZ-1 chars. NULL on failure with a reason in err. */
+void *fw_link_socketcan_open(const char *ifname, char *err, size_t err_len);
+
+/* group_be: IPv4 multicast group, network byte order; port: host order.
+ * Refuses (NULL, reason in err) while a non-loopback interface is up unless
+ * allow_real_network. */
+void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_network,
+                         char *err, size_t err_len);
+
+/* Waits until fd is readable or the CLOCK_MONOTONIC deadline_us passes
+ * (deadline_us < 0: forever). 1 readable, 0 timed out, negative errno. */
+int fw_link_wait_readable(int fd, int64_t deadline_us);
+
+/* CLOCK_MONOTONIC in microseconds. */
+int64_t fw_link_now_us(void);
+
+/* Deadline for a timeout as fw_link_recv takes it (<0 stays <0: forever). */
+int64_t fw_link_deadline_us(int64_t timeout_us);
 
 #endif /* FW_CAN_LINK_H */

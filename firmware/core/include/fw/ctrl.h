@@ -1,0 +1,122 @@
+/*
+ * fw/ctrl.h: the joint controller and its CAN protocol, hardware-free.
+ *
+ * Owns the firmware's state: the latest encoder reading, the trajectory,
+ * three PID loops, the active Cartesian goal and the counters. Frames come in
+ * through fw_ctrl_on_frame(); frames to send go out through an outbox the
+ * caller drains to its CAN port after every call.
+ *
+ * Two timing modes (fw_ctrl_cfg_t.lockstep):
+ *   real time  the port calls fw_ctrl_tick() at rate_hz on a monotonic timer;
+ *              each tick uses the latest encoder frame.
+ *   lockstep   every new ENCODER_FEEDBACK frame runs one control step and is
+ *              answered by a TORQUE_SETPOINT carrying the same tick; a repeated
+ *              tick is answered again with the same frame (idempotent), so the
+ *              plant may resend after a loss. fw_ctrl_tick() only ages timers.
+ *
+ * Counters only grow (they wrap on the wire). Not thread-safe: one caller.
+ */
+#ifndef FW_CTRL_H
+#define FW_CTRL_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "fw/can_frame.h"
+#include "fw/kin.h"
+#include "fw/pid.h"
+#include "fw/traj.h"
+
+/* States; the numbers go on the wire (FS_STATE in dbc/arm.dbc). */
+typedef enum {
+    FW_STATE_BOOT = 0,    /* no encoder frame seen yet: no torque */
+    FW_STATE_IDLE = 1,
+    FW_STATE_ENABLED = 2, /* tracking the set point */
+    FW_STATE_FAULT = 3,   /* latched: zero torque, brake */
+    FW_STATE_ESTOP = 4    /* zero torque, brake */
+} fw_state_t;
+
+/* Faults; numbers go on the wire (FS_FAULT). */
+typedef enum {
+    FW_FAULT_NONE = 0,
+    FW_FAULT_ENCODER_TIMEOUT = 1
+} fw_fault_t;
+
+/* Goal status values (GS_STATUS) and extra reasons beyond fw_kin_reason_t. */
+typedef enum {
+    FW_GOAL_NONE = 0, FW_GOAL_ACCEPTED = 1, FW_GOAL_REJECTED = 2,
+    FW_GOAL_REACHED = 3, FW_GOAL_ABORTED = 4
+} fw_goal_status_t;
+#define FW_REASON_WRONG_STATE 6u
+#define FW_REASON_TIMEOUT     7u
+
+typedef struct {
+    fw_kin_cfg_t kin;
+    fw_pid_cfg_t pid[3];
+    uint32_t rate_hz;               /* control rate, e.g. 1000 */
+    uint8_t  node_id;               /* 0..15, low bits of every arbitration id */
+    bool     lockstep;
+    int32_t  max_speed_rad_s_q16;   /* joint speed limit for auto move time */
+    uint32_t min_move_ticks;
+    int32_t  reach_tol_m_q24;       /* goal reached inside this distance... */
+    uint32_t settle_ticks;          /* ...for this many consecutive ticks */
+    uint32_t goal_timeout_ticks;    /* after acceptance; then ABORTED */
+    uint32_t trace_divider;         /* SETPOINT_TRACE every N steps (0: off) */
+    uint32_t status_divider;        /* FW_STATUS every N ticks */
+    uint32_t encoder_timeout_ticks; /* real time: no encoder frame -> FAULT */
+} fw_ctrl_cfg_t;
+
+typedef struct {
+    uint32_t frames_rx;         /* every frame handed in */
+    uint32_t frames_rejected;   /* ours but malformed or not allowed */
+    uint32_t encoder_lost;      /* tick gaps seen in ENCODER_FEEDBACK */
+    uint32_t deadline_misses;   /* reported by the port */
+} fw_ctrl_counters_t;
+
+typedef struct {
+    fw_state_t state;
+    fw_fault_t fault;
+    fw_ctrl_counters_t cnt;
+    /* feedback */
+    bool     have_encoder;
+    uint8_t  enc_tick;
+    int32_t  q_meas_rad_q28[3];
+    uint32_t ticks_since_encoder;
+    /* control */
+    int32_t  q_sp_rad_q28[3];
+    fw_traj_t traj;
+    fw_pid_state_t pid[3];
+    int32_t  tau_nm_q16[3];
+    uint32_t steps;             /* control steps run */
+    uint32_t ticks;             /* timer ticks (real time) or steps (lockstep) */
+    /* goal */
+    bool     goal_active;
+    uint8_t  goal_id;
+    int32_t  goal_m_q24[3];
+    uint32_t goal_elapsed;
+    uint32_t goal_settled;
+    /* the last goal status, repeated with every heartbeat so that a host
+     * that missed it (a late reader) still learns how its goal ended */
+    bool     have_goal_status;
+    fw_can_frame_t last_goal_status;
+    /* lockstep answer cache */
+    bool     answered;
+    fw_can_frame_t last_torque;
+} fw_ctrl_t;
+
+#define FW_OUTBOX_MAX 8
+typedef struct {
+    fw_can_frame_t frame[FW_OUTBOX_MAX];
+    uint8_t count;
+} fw_outbox_t;
+
+void fw_ctrl_init(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c);
+
+/* Hands in one received frame; frames to send are appended to out. */
+void fw_ctrl_on_frame(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
+                      const fw_can_frame_t *f, fw_outbox_t *out);
+
+/* One timer tick (rate_hz). Runs a control step in real time mode. */
+void fw_ctrl_tick(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out);
+
+#endif /* FW_CTRL_H */

@@ -1,0 +1,298 @@
+/*
+ * armfw: the firmware core on the virtual SocketCAN target.
+ *
+ * A Linux executable that runs firmware/core's controller against a CAN link
+ * (SocketCAN or python-can's udp_multicast wire format, see can_link.h),
+ * either in real time on a monotonic 1 kHz timer or in lockstep with the
+ * plant's encoder frames. Configuration arrives on the command line in SI
+ * units (the Python launcher reads the TOML files in configs/); this port converts it to
+ * the core's Q formats once at start-up. Floating point is allowed here, in
+ * the port only.
+ */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "can_link.h"
+#include "fw/ctrl.h"
+
+static volatile sig_atomic_t g_stop;
+static void on_signal(int sig) { (void)sig; g_stop = 1; }
+
+static void die(const char *fmt, const char *arg)
+{
+    fprintf(stderr, "armfw: ");
+    fprintf(stderr, fmt, arg);
+    fputc('\n', stderr);
+    exit(2);
+}
+
+static double parse_num(const char *s, const char *what)
+{
+    char *end = NULL;
+    errno = 0;
+    const double v = strtod(s, &end);
+    if (end == s || *end != '\0' || errno != 0 || !isfinite(v)) {
+        fprintf(stderr, "armfw: %s: not a finite number: '%s'\n", what, s);
+        exit(2);
+    }
+    return v;
+}
+
+/* "a,b,c" -> n numbers */
+static void parse_list(const char *s, double *out, int n, const char *what)
+{
+    char buf[256];
+    if (strlen(s) >= sizeof buf) {
+        die("%s: argument too long", what);
+    }
+    strcpy(buf, s);
+    char *save = NULL;
+    int i = 0;
+    for (char *tok = strtok_r(buf, ",", &save); tok != NULL; tok = strtok_r(NULL, ",", &save)) {
+        if (i >= n) {
+            break;
+        }
+        out[i++] = parse_num(tok, what);
+    }
+    if (i != n || strtok_r(NULL, ",", &save) != NULL) {
+        fprintf(stderr, "armfw: %s: expected %d comma-separated numbers, got '%s'\n", what, n, s);
+        exit(2);
+    }
+}
+
+static int32_t to_q(double v, int frac_bits, const char *what)
+{
+    const double scaled = v * (double)(1LL << frac_bits);
+    if (!(scaled > -2147483648.0 && scaled < 2147483647.0)) {
+        fprintf(stderr, "armfw: %s: %g is out of range for Q%d\n", what, v, frac_bits);
+        exit(2);
+    }
+    return (int32_t)lround(scaled);
+}
+
+static uint32_t to_count(double v, const char *what)
+{
+    if (!(v >= 0 && v < 4e9)) {
+        fprintf(stderr, "armfw: %s: %g is out of range\n", what, v);
+        exit(2);
+    }
+    return (uint32_t)lround(v);
+}
+
+static int64_t now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+static void usage(FILE *to)
+{
+    fputs("usage: armfw --can SPEC [options]\n"
+          "  --can SPEC              socketcan:IFNAME or udp_multicast:GROUP[:PORT]\n"
+          "  --allow-real-network    let udp_multicast run with a non-loopback interface up\n"
+          "  --node N                node id 0..15 (default 1)\n"
+          "  --lockstep              one control step per encoder frame (default: real time)\n"
+          "  --rate HZ               control rate (default 1000)\n"
+          "  --links L0,L1,L2        link lengths, m (default 1,1,1)\n"
+          "  --joint-min A,B,C       joint limits, rad (default -3.1415 each)\n"
+          "  --joint-max A,B,C       (default 3.1415 each)\n"
+          "  --floor Z               workspace floor, m (default -10)\n"
+          "  --gains J,P,I,D,ICLAMP  PID gains of joint J (ros_control units)\n"
+          "  --effort E0,E1,E2       torque limits, N*m (default 3000 each)\n"
+          "  --max-speed V           joint speed for automatic move times, rad/s (1.5)\n"
+          "  --min-move-time S       shortest move, s (0.5)\n"
+          "  --reach-tol M           goal reached within this distance, m (0.002)\n"
+          "  --settle-ticks N        ...for N consecutive ticks (50)\n"
+          "  --goal-timeout S        abort a goal after S seconds (10)\n"
+          "  --trace-divider N       SETPOINT_TRACE every N ticks, 0 off (2)\n"
+          "  --status-hz N           FW_STATUS rate (10)\n"
+          "  --encoder-timeout-ms N  real time: FAULT without encoder frames (20)\n"
+          "  --quiet                 no start-up line\n", to);
+}
+
+int main(int argc, char **argv)
+{
+    const char *spec = NULL;
+    bool allow_real = false, quiet = false;
+    double links[3] = {1, 1, 1}, jmin[3] = {-3.1415, -3.1415, -3.1415},
+           jmax[3] = {3.1415, 3.1415, 3.1415}, effort[3] = {3000, 3000, 3000};
+    double gains[3][4] = {{2500, 500, 800, 200}, {6000, 2000, 1000, 200}, {3000, 1000, 800, 200}};
+    double floor_z = -10, max_speed = 1.5, min_move = 0.5, reach_tol = 0.002, goal_timeout = 10;
+    double rate = 1000, node = 1, settle = 50, trace_div = 2, status_hz = 10, enc_timeout_ms = 20;
+    bool lockstep = false;
+
+    enum { O_CAN = 256, O_ALLOW, O_NODE, O_LOCK, O_RATE, O_LINKS, O_JMIN, O_JMAX, O_FLOOR,
+           O_GAINS, O_EFFORT, O_SPEED, O_MINMOVE, O_TOL, O_SETTLE, O_GTO, O_TRACE, O_STATUS,
+           O_ENCTO, O_QUIET, O_HELP };
+    static const struct option opts[] = {
+        {"can", required_argument, 0, O_CAN}, {"allow-real-network", no_argument, 0, O_ALLOW},
+        {"node", required_argument, 0, O_NODE}, {"lockstep", no_argument, 0, O_LOCK},
+        {"rate", required_argument, 0, O_RATE}, {"links", required_argument, 0, O_LINKS},
+        {"joint-min", required_argument, 0, O_JMIN}, {"joint-max", required_argument, 0, O_JMAX},
+        {"floor", required_argument, 0, O_FLOOR}, {"gains", required_argument, 0, O_GAINS},
+        {"effort", required_argument, 0, O_EFFORT}, {"max-speed", required_argument, 0, O_SPEED},
+        {"min-move-time", required_argument, 0, O_MINMOVE},
+        {"reach-tol", required_argument, 0, O_TOL}, {"settle-ticks", required_argument, 0, O_SETTLE},
+        {"goal-timeout", required_argument, 0, O_GTO},
+        {"trace-divider", required_argument, 0, O_TRACE},
+        {"status-hz", required_argument, 0, O_STATUS},
+        {"encoder-timeout-ms", required_argument, 0, O_ENCTO},
+        {"quiet", no_argument, 0, O_QUIET}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
+    int o;
+    while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+        switch (o) {
+        case O_CAN: spec = optarg; break;
+        case O_ALLOW: allow_real = true; break;
+        case O_NODE: node = parse_num(optarg, "--node"); break;
+        case O_LOCK: lockstep = true; break;
+        case O_RATE: rate = parse_num(optarg, "--rate"); break;
+        case O_LINKS: parse_list(optarg, links, 3, "--links"); break;
+        case O_JMIN: parse_list(optarg, jmin, 3, "--joint-min"); break;
+        case O_JMAX: parse_list(optarg, jmax, 3, "--joint-max"); break;
+        case O_FLOOR: floor_z = parse_num(optarg, "--floor"); break;
+        case O_GAINS: {
+            double g[5];
+            parse_list(optarg, g, 5, "--gains");
+            if (g[0] != 0 && g[0] != 1 && g[0] != 2) {
+                die("--gains: joint must be 0, 1 or 2, got '%s'", optarg);
+            }
+            for (int k = 1; k < 5; k++) {
+                if (g[k] < 0 || g[k] > 30000) {
+                    die("--gains: gains must be within 0..30000, got '%s'", optarg);
+                }
+                gains[(int)g[0]][k - 1] = g[k];
+            }
+            break;
+        }
+        case O_EFFORT: parse_list(optarg, effort, 3, "--effort"); break;
+        case O_SPEED: max_speed = parse_num(optarg, "--max-speed"); break;
+        case O_MINMOVE: min_move = parse_num(optarg, "--min-move-time"); break;
+        case O_TOL: reach_tol = parse_num(optarg, "--reach-tol"); break;
+        case O_SETTLE: settle = parse_num(optarg, "--settle-ticks"); break;
+        case O_GTO: goal_timeout = parse_num(optarg, "--goal-timeout"); break;
+        case O_TRACE: trace_div = parse_num(optarg, "--trace-divider"); break;
+        case O_STATUS: status_hz = parse_num(optarg, "--status-hz"); break;
+        case O_ENCTO: enc_timeout_ms = parse_num(optarg, "--encoder-timeout-ms"); break;
+        case O_QUIET: quiet = true; break;
+        case O_HELP: case 'h': usage(stdout); return 0;
+        default: usage(stderr); return 2;
+        }
+    }
+    if (optind < argc) {
+        die("unexpected argument '%s'", argv[optind]);
+    }
+    if (spec == NULL) {
+        die("%s", "--can SPEC is required (socketcan:vcan0 or udp_multicast:GROUP)");
+    }
+    if (node < 0 || node > 15 || node != floor(node)) {
+        die("%s", "--node must be an integer 0..15");
+    }
+    if (rate < 10 || rate > 20000 || status_hz <= 0 || status_hz > rate || max_speed <= 0) {
+        die("%s", "--rate must be 10..20000 Hz, --status-hz 0<N<=rate, --max-speed > 0");
+    }
+    for (int j = 0; j < 3; j++) {
+        if (links[j] < 0 || links[j] > 10 || effort[j] <= 0 || effort[j] > 3276 ||
+            jmin[j] > jmax[j] || jmin[j] < -M_PI - 1e-3 || jmax[j] > M_PI + 1e-3) {
+            die("%s", "links must be 0..10 m, effort 0..3276 N*m, limits within [-pi, pi]");
+        }
+    }
+
+    fw_ctrl_cfg_t cfg;
+    memset(&cfg, 0, sizeof cfg);
+    for (int j = 0; j < 3; j++) {
+        cfg.kin.l_m_q24[j] = to_q(links[j], 24, "--links");
+        cfg.kin.q_min_rad_q28[j] = to_q(jmin[j], 28, "--joint-min");
+        cfg.kin.q_max_rad_q28[j] = to_q(jmax[j], 28, "--joint-max");
+        cfg.pid[j].p_q16 = to_q(gains[j][0], 16, "--gains");
+        cfg.pid[j].i_q16 = to_q(gains[j][1], 16, "--gains");
+        cfg.pid[j].d_q16 = to_q(gains[j][2], 16, "--gains");
+        cfg.pid[j].i_clamp_nm_q16 = to_q(gains[j][3], 16, "--gains");
+        cfg.pid[j].effort_nm_q16 = to_q(effort[j], 16, "--effort");
+    }
+    cfg.kin.z_min_m_q24 = to_q(floor_z < -127 ? -127 : floor_z, 24, "--floor");
+    cfg.rate_hz = to_count(rate, "--rate");
+    cfg.node_id = (uint8_t)node;
+    cfg.lockstep = lockstep;
+    cfg.max_speed_rad_s_q16 = to_q(max_speed, 16, "--max-speed");
+    cfg.min_move_ticks = to_count(min_move * rate, "--min-move-time");
+    cfg.reach_tol_m_q24 = to_q(reach_tol, 24, "--reach-tol");
+    cfg.settle_ticks = to_count(settle, "--settle-ticks");
+    cfg.goal_timeout_ticks = to_count(goal_timeout * rate, "--goal-timeout");
+    cfg.trace_divider = to_count(trace_div, "--trace-divider");
+    cfg.status_divider = to_count(rate / status_hz, "--status-hz");
+    cfg.encoder_timeout_ticks = to_count(enc_timeout_ms * rate / 1000.0, "--encoder-timeout-ms");
+
+    char err[256] = "";
+    fw_can_link_t *link = fw_link_open(spec, allow_real, err, sizeof err);
+    if (link == NULL) {
+        fprintf(stderr, "armfw: %s\n", err[0] ? err : "cannot open CAN link");
+        return 1;
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+
+    if (!quiet) {
+        fprintf(stderr, "armfw: node %d, %s at %u Hz, on %s\n", (int)node,
+                lockstep ? "lockstep" : "real time", cfg.rate_hz, spec);
+    }
+
+    static fw_ctrl_t ctrl;
+    fw_ctrl_init(&cfg, &ctrl);
+    fw_outbox_t out = {.count = 0};
+    const int64_t period_ns = 1000000000LL / cfg.rate_hz;
+    int64_t next = now_ns() + period_ns;
+    unsigned long send_errors = 0;
+    int rc = 0;
+
+    while (!g_stop) {
+        const int64_t now = now_ns();
+        int64_t wait_us = lockstep ? 100000 : (next - now) / 1000;
+        if (wait_us < 0) {
+            wait_us = 0;
+        }
+        fw_can_frame_t f;
+        const int r = fw_link_recv(link, &f, wait_us);
+        if (r == 1) {
+            fw_ctrl_on_frame(&cfg, &ctrl, &f, &out);
+        } else if (r == -EBADMSG) {
+            ctrl.cnt.frames_rx++;
+            ctrl.cnt.frames_rejected++;
+        } else if (r < 0 && r != -EINTR && r != -EAGAIN) {
+            fprintf(stderr, "armfw: CAN receive failed: %s\n", strerror(-r));
+            rc = 1;
+            break;
+        }
+        if (!lockstep && now_ns() >= next) {
+            fw_ctrl_tick(&cfg, &ctrl, &out);
+            next += period_ns;
+            if (now_ns() > next + period_ns) {
+                ctrl.cnt.deadline_misses++;
+                next = now_ns() + period_ns; /* resynchronise, do not burst */
+            }
+        }
+        for (uint8_t k = 0; k < out.count; k++) {
+            if (fw_link_send(link, &out.frame[k]) != 0) {
+                send_errors++;
+            }
+        }
+        out.count = 0;
+    }
+    if (!quiet) {
+        fprintf(stderr, "armfw: stopped: %u frames in, %u rejected, %u encoder frames lost, "
+                "%u deadline misses, %lu send errors\n", ctrl.cnt.frames_rx,
+                ctrl.cnt.frames_rejected, ctrl.cnt.encoder_lost, ctrl.cnt.deadline_misses,
+                send_errors);
+    }
+    fw_link_close(link);
+    return rc;
+}

@@ -1,0 +1,218 @@
+"""The PyBullet model of the coursework arm. No CAN here (see sim_bridge.bridge).
+
+API (stable; other modules and tests rely on it)::
+
+    plant = Plant(robot_cfg, payload_kg=None, home=None, gui=False)
+    plant.step(torques_nm, brake=False)   # one physics tick of dt_s (1 ms)
+    plant.joint_positions() -> np.ndarray (3,)   rad
+    plant.joint_velocities() -> np.ndarray (3,)  rad/s
+    plant.ee_position() -> np.ndarray (3,)       m, base frame (the tip)
+    plant.sim_time_s, plant.ticks                simulated time and steps since reset
+    plant.applied_torques -> np.ndarray (3,)     what the last step applied (N*m)
+    plant.braked -> bool                         whether the last step was braked
+    plant.params                                 ArmParams (masses, lengths, limits)
+    plant.reset(q)                               joints to q, velocities 0, time 0
+    plant.close()                                (also a context manager)
+
+`robot_cfg` is the dict of configs/robot.toml (armhil.config.robot()).
+`payload_kg` replaces [mass] ee_mass_kg; `home` replaces [home] q_rad.
+
+Physics choices:
+
+- 1 kHz (`setTimeStep(1e-3)`, one solver step per tick), gravity -9.81 m/s^2
+  along z, DIRECT unless gui=True (which needs $DISPLAY).
+- The URDF is loaded with URDF_USE_INERTIA_FROM_FILE (the coursework's
+  diag(1,1,1) inertias, not PyBullet's shape-derived ones), fixed base, no
+  self-collision (URDF_USE_SELF_COLLISION is not set) and no ground: the
+  coursework model has no contacts.
+- PyBullet's default velocity motors are disabled (VELOCITY_CONTROL, force 0)
+  and the joints are driven by TORQUE_CONTROL every step.
+- Damping is zero everywhere: linear and angular damping of every link
+  (PyBullet's default is 0.04, which would act as an unmodelled brake) and
+  joint damping; no joint friction. The arm is the ideal rigid model the
+  coursework's equations describe, so a test can compare it against them.
+- Torques are clamped to [limits] effort_nm (a drive's saturation); a
+  non-finite torque is applied as 0.
+- Joint limits +-3.1415 rad come from the URDF; PyBullet enforces them.
+- Brake (`brake=True`): torques are ignored and each joint is held at the
+  angle it had when the brake engaged, by PyBullet's position motor (gains 1,
+  1: full correction each step) with a maximum force equal to the joint's
+  effort limit, i.e. the brake holds anything the drive itself could (30 kg
+  at full reach creeps < 1e-4 rad). Releasing the brake switches it off.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pybullet as p  # prints "pybullet build time: ..." on stderr at import
+
+from . import PlantError
+from .urdf import JOINT_NAMES, TIP_LINK, VELOCITY_LIMIT_RAD_S, ArmParams, urdf_text
+
+GRAVITY_M_S2 = 9.81
+DT_S = 1e-3
+
+
+class Plant:
+    """The arm in PyBullet, torque-controlled, stepped by the caller."""
+
+    def __init__(self, robot_cfg: dict[str, Any], payload_kg: float | None = None,
+                 home: Sequence[float] | None = None, gui: bool = False,
+                 dt_s: float = DT_S) -> None:
+        self.params = ArmParams.from_config(robot_cfg, payload_kg)
+        self.dt_s = float(dt_s)
+        if home is None:
+            home = robot_cfg.get("home", {}).get("q_rad", [0.0, 0.0, 0.0])
+        self.home = self._check_q(home, "home")
+        self._effort = np.asarray(self.params.effort_nm, dtype=float)
+
+        if gui:
+            if not os.environ.get("DISPLAY"):
+                raise PlantError("--gui needs a display ($DISPLAY is not set); run without --gui (DIRECT mode)")
+            self._cid = p.connect(p.GUI)
+        else:
+            self._cid = p.connect(p.DIRECT)
+        if self._cid < 0:
+            raise PlantError("cannot connect to PyBullet")
+        c = self._cid
+        try:
+            p.resetSimulation(physicsClientId=c)
+            p.setGravity(0.0, 0.0, -GRAVITY_M_S2, physicsClientId=c)
+            p.setTimeStep(self.dt_s, physicsClientId=c)
+            p.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=c)
+            with tempfile.TemporaryDirectory(prefix="armhil-urdf-") as d:
+                path = Path(d) / "arm.urdf"
+                path.write_text(urdf_text(self.params))
+                self.body = p.loadURDF(str(path), basePosition=(0, 0, 0), useFixedBase=True,
+                                       flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+            names = {}
+            for j in range(p.getNumJoints(self.body, physicsClientId=c)):
+                info = p.getJointInfo(self.body, j, physicsClientId=c)
+                names[info[1].decode()] = j
+                names["link:" + info[12].decode()] = j  # link index == joint index
+            self.joint_ids = [names[n] for n in JOINT_NAMES]
+            self.tip_link = names["link:" + TIP_LINK]
+            self.link_ids = dict((k[5:], v) for k, v in names.items() if k.startswith("link:"))
+            for link in [-1, *range(p.getNumJoints(self.body, physicsClientId=c))]:
+                p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0,
+                                 jointDamping=0.0, physicsClientId=c)
+            for j in self.joint_ids:
+                p.changeDynamics(self.body, j, maxJointVelocity=VELOCITY_LIMIT_RAD_S, physicsClientId=c)
+            self._motors_off()
+        except Exception:
+            p.disconnect(physicsClientId=c)
+            raise
+        self.braked = False
+        self.applied_torques = np.zeros(3)
+        self.reset(self.home)
+
+    # -- helpers -------------------------------------------------------------------------
+    @staticmethod
+    def _check_q(q: Sequence[float], what: str) -> np.ndarray:
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape != (3,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"{what} must be three finite joint angles in rad, got {q!r}")
+        return q
+
+    def _motors_off(self) -> None:
+        p.setJointMotorControlArray(self.body, self.joint_ids, p.VELOCITY_CONTROL,
+                                    targetVelocities=[0.0] * 3, forces=[0.0] * 3,
+                                    physicsClientId=self._cid)
+
+    # -- API -----------------------------------------------------------------------------
+    @property
+    def client_id(self) -> int:
+        """The PyBullet physics client of this plant (for tests and tools)."""
+        return self._cid
+
+    def reset(self, q: Sequence[float] | None = None) -> None:
+        """Joints to `q` (default: home), velocities 0, brake off, time and ticks 0."""
+        q = self.home if q is None else self._check_q(q, "q")
+        for j, qj in zip(self.joint_ids, q):
+            p.resetJointState(self.body, j, float(qj), 0.0, physicsClientId=self._cid)
+        if self.braked:
+            self._motors_off()
+        self.braked = False
+        self.applied_torques = np.zeros(3)
+        self.ticks = 0
+
+    @property
+    def sim_time_s(self) -> float:
+        return self.ticks * self.dt_s
+
+    def step(self, torques: Sequence[float], brake: bool = False) -> None:
+        """Apply `torques` (N*m, clamped to the effort limits) for one tick, or hold (brake)."""
+        c = self._cid
+        if brake:
+            if not self.braked:
+                # Hold the pose the brake caught (a position motor: a pure
+                # velocity motor lets a loaded arm creep by ~1e-2 rad/s).
+                p.setJointMotorControlArray(self.body, self.joint_ids, p.POSITION_CONTROL,
+                                            targetPositions=self.joint_positions().tolist(),
+                                            targetVelocities=[0.0] * 3, forces=self._effort.tolist(),
+                                            positionGains=[1.0] * 3, velocityGains=[1.0] * 3,
+                                            physicsClientId=c)
+                self.braked = True
+            self.applied_torques = np.zeros(3)
+        else:
+            if self.braked:
+                self._motors_off()
+                self.braked = False
+            tau = np.asarray(torques, dtype=float).reshape(3)
+            tau = np.where(np.isfinite(tau), tau, 0.0)
+            tau = np.clip(tau, -self._effort, self._effort)
+            p.setJointMotorControlArray(self.body, self.joint_ids, p.TORQUE_CONTROL,
+                                        forces=tau.tolist(), physicsClientId=c)
+            self.applied_torques = tau
+        p.stepSimulation(physicsClientId=c)
+        self.ticks += 1
+
+    def joint_positions(self) -> np.ndarray:
+        st = p.getJointStates(self.body, self.joint_ids, physicsClientId=self._cid)
+        return np.array([s[0] for s in st])
+
+    def joint_velocities(self) -> np.ndarray:
+        st = p.getJointStates(self.body, self.joint_ids, physicsClientId=self._cid)
+        return np.array([s[1] for s in st])
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(positions, velocities) in one PyBullet call."""
+        st = p.getJointStates(self.body, self.joint_ids, physicsClientId=self._cid)
+        return np.array([s[0] for s in st]), np.array([s[1] for s in st])
+
+    def ee_position(self) -> np.ndarray:
+        """World (= base frame) position of the tip, from the current joint state."""
+        ls = p.getLinkState(self.body, self.tip_link, computeForwardKinematics=True,
+                            physicsClientId=self._cid)
+        return np.array(ls[4])  # worldLinkFramePosition (the tip frame, not a COM)
+
+    def dynamics_info(self, link_name: str) -> tuple[float, np.ndarray]:
+        """(mass, local inertia diagonal) as PyBullet holds them, for a link by URDF name."""
+        d = p.getDynamicsInfo(self.body, self.link_ids[link_name], physicsClientId=self._cid)
+        return d[0], np.array(d[2])
+
+    def close(self) -> None:
+        if self._cid is not None and self._cid >= 0:
+            try:
+                p.disconnect(physicsClientId=self._cid)
+            except p.error:
+                pass
+            self._cid = -1
+
+    def __enter__(self) -> "Plant":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):  # best effort; close() is the contract
+        try:
+            self.close()
+        except Exception:
+            pass
+
