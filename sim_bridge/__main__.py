@@ -1,7 +1,8 @@
 """`armhil-plant` / `python -m sim_bridge`: the PyBullet arm on the CAN bus.
 
-    armhil-plant [-i IFACE] [-c CHANNEL] [--node N] [--lockstep] [--payload KG]
-                 [--home Q0 Q1 Q2] [--duration S] [--robot PATH] [--gui] [--quiet]
+    armhil-plant [-i IFACE] [-c CHANNEL] [--port P] [--node N] [--lockstep]
+                 [--payload KG] [--home Q0 Q1 Q2] [--duration S] [--robot PATH]
+                 [--gui] [--quiet] [--stats-json PATH] [fault injection options]
 
 Bus defaults come from armhil.bus.resolve (environment, then configs/bus.toml);
 udp_multicast is refused while a non-loopback interface is up unless
@@ -21,6 +22,8 @@ import threading
 
 from armhil import ArmhilError, config
 from armhil import bus as armbus
+
+from . import faults
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,7 +48,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--gui", action="store_true", help="PyBullet GUI (needs $DISPLAY)")
     ap.add_argument("--quiet", action="store_true", help="no summary line at exit")
     ap.add_argument("--stats-json", metavar="PATH", help="write the run's counters as JSON at exit")
+    ap.add_argument("--resend-timeout", type=float, default=0.5, metavar="S",
+                    help="lockstep: send the encoder frame again after S wall seconds without answer (0.5)")
+    ap.add_argument("--torque-timeout", type=float, default=0.05, metavar="S",
+                    help="real time: zero torque after S seconds without torque frames (0.05)")
     ap.add_argument("--debug", action="store_true", help="show tracebacks")
+    faults.add_arguments(ap)
     return ap
 
 
@@ -59,12 +67,22 @@ def _run(args) -> int:
         raise ValueError(f"--duration must be > 0, got {args.duration}")
     if args.payload is not None and not args.payload >= 0:
         raise ValueError(f"--payload must be >= 0 kg, got {args.payload}")
+    if not args.resend_timeout > 0 or not args.torque_timeout > 0:
+        raise ValueError("--resend-timeout and --torque-timeout must be > 0")
+    fault_spec = faults.spec_from_args(args)
+    if fault_spec.stop_encoder and args.lockstep:
+        raise ValueError("--stop-encoder needs real-time mode (in lockstep nothing would advance)")
 
     from .bridge import run_bridge  # pybullet is imported here, not at start-up
     from .plant import Plant
 
     interface, channel = armbus.resolve(args.interface, args.channel)
-    kwargs = {}
+    from armhil import protocol
+
+    # The plant consumes TORQUE_SETPOINT only: on SocketCAN the kernel drops the
+    # rest (python-can filters in user space on udp_multicast; same result).
+    kwargs = {"can_filters": [{"can_id": protocol.frame_id("TORQUE_SETPOINT", node),
+                               "can_mask": 0x7FF, "extended": False}]}
     if interface == "udp_multicast" and args.port is not None:
         kwargs["port"] = args.port
     plant = Plant(robot_cfg, payload_kg=args.payload, home=args.home, gui=args.gui)
@@ -80,13 +98,16 @@ def _run(args) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     mode = "lockstep" if args.lockstep else "realtime"
-    port = f":{kwargs.get('port', config.bus().get('udp_port', 43113))}" if interface == "udp_multicast" else ""
+    port = f":{args.port or config.bus().get('udp_port', 43113)}" if interface == "udp_multicast" else ""
     print(f"armhil-plant: mode={mode} bus={interface}:{channel}{port} node={node} "
           f"payload={plant.params.ee_mass_kg:g}kg home={[round(float(x), 4) for x in plant.home]} "
-          f"duration={'inf' if args.duration is None else f'{args.duration:g}s'}", flush=True)
+          f"duration={'inf' if args.duration is None else f'{args.duration:g}s'}"
+          + (" faults=on" if fault_spec.any else ""), flush=True)
     try:
         stats = run_bridge(bus, plant, node=node, lockstep=args.lockstep, duration_s=args.duration,
-                           ee_divider=int(rates.get("plant_ee_divider", 10)), stop=stop)
+                           ee_divider=int(rates.get("plant_ee_divider", 10)), stop=stop,
+                           resend_timeout_s=args.resend_timeout, torque_timeout_s=args.torque_timeout,
+                           faults=fault_spec if fault_spec.any else None)
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -97,7 +118,9 @@ def _run(args) -> int:
         print(f"armhil-plant: stopped after {stats.ticks} ticks ({stats.ticks * 1e-3:.3f} s simulated, "
               f"{stats.wall_s:.3f} s wall, {rate:.0f} ticks/s); stale={stats.stale_torque} "
               f"resends={stats.resends} overruns={stats.overruns} torque_timeouts={stats.torque_timeouts} "
-              f"send_errors={stats.send_errors}", file=sys.stderr, flush=True)
+              f"send_errors={stats.send_errors}"
+              + (f" faults={stats.extra['faults']}" if "faults" in stats.extra else ""),
+              file=sys.stderr, flush=True)
     if args.stats_json:
         with open(args.stats_json, "w") as f:
             json.dump(stats.as_dict(), f, indent=1)

@@ -39,6 +39,10 @@ real time (default)
 Order of one tick, both modes: step with the torque, then send ENCODER of the
 new state (and PLANT_EE on every `ee_divider`-th tick), then wait/collect
 torques for the next tick.
+
+Fault injection (`faults=FaultSpec(...)`, sim_bridge.faults): frame faults
+wrap the bus; plant faults (frozen or stopped encoder, stalled joint,
+restart) are applied per tick in run time (ticks since start * dt).
 """
 
 from __future__ import annotations
@@ -49,10 +53,10 @@ from dataclasses import asdict, dataclass, field
 from typing import Callable
 
 import can
-import numpy as np
 
 from armhil import protocol
 
+from .faults import FaultCounters, FaultSpec, FaultyBus, PlantFaults
 from .plant import Plant
 
 #: The DBC's ranges: values are clamped into them before encoding so a joint
@@ -99,16 +103,20 @@ class _Codec:
         self.ee_id = protocol.frame_id("PLANT_EE", node)
         self.tq_id = protocol.frame_id("TORQUE_SETPOINT", node)
 
-    def encoder(self, tick: int, q: np.ndarray) -> can.Message:
-        qc = np.clip(q, Q_MIN_RAD, Q_MAX_RAD)
-        data = self.enc_msg.encode({"ENC_TICK": tick, "ENC_Q0": float(qc[0]), "ENC_Q1": float(qc[1]),
-                                    "ENC_Q2": float(qc[2])}, scaling=True, strict=True)
+    # Values are clamped into the DBC's ranges here, so cantools' per-signal
+    # range check (strict=True, a third of the encode time) is not needed.
+    def encoder(self, tick: int, q) -> can.Message:
+        data = self.enc_msg.encode({"ENC_TICK": tick, "ENC_Q0": _clamp(q[0], Q_MIN_RAD, Q_MAX_RAD),
+                                    "ENC_Q1": _clamp(q[1], Q_MIN_RAD, Q_MAX_RAD),
+                                    "ENC_Q2": _clamp(q[2], Q_MIN_RAD, Q_MAX_RAD)},
+                                   scaling=True, strict=False)
         return can.Message(arbitration_id=self.enc_id, data=data, is_extended_id=False)
 
-    def ee(self, seq: int, xyz: np.ndarray) -> can.Message:
-        c = np.clip(xyz, EE_MIN_M, EE_MAX_M)
-        data = self.ee_msg.encode({"EE_X": float(c[0]), "EE_Y": float(c[1]), "EE_Z": float(c[2]),
-                                   "EE_SEQ": seq}, scaling=True, strict=True)
+    def ee(self, seq: int, xyz) -> can.Message:
+        data = self.ee_msg.encode({"EE_X": _clamp(xyz[0], EE_MIN_M, EE_MAX_M),
+                                   "EE_Y": _clamp(xyz[1], EE_MIN_M, EE_MAX_M),
+                                   "EE_Z": _clamp(xyz[2], EE_MIN_M, EE_MAX_M), "EE_SEQ": seq},
+                                  scaling=True, strict=False)
         return can.Message(arbitration_id=self.ee_id, data=data, is_extended_id=False)
 
     def torque(self, msg: can.Message) -> dict | None:
@@ -117,6 +125,13 @@ class _Codec:
                 or msg.is_error_frame or len(msg.data) != self.tq_msg.length):
             return None
         return self.tq_msg.decode(bytes(msg.data), decode_choices=False, scaling=True)
+
+
+def _clamp(x, lo: float, hi: float) -> float:
+    x = float(x)
+    if not x == x:          # NaN: cannot happen from PyBullet; encode as 0, never crash
+        return 0.0
+    return lo if x < lo else hi if x > hi else x
 
 
 def _tau(sig: dict) -> tuple[list[float], bool]:
@@ -129,35 +144,58 @@ def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool =
                resend_timeout_s: float = 0.5, startup_resend_s: float = 0.1,
                torque_timeout_s: float = 0.05, max_lag_s: float = 1.0,
                brake_until_first_torque: bool = True,
+               faults: FaultSpec | None = None,
                on_tick: Callable[[Plant, BridgeStats], None] | None = None) -> BridgeStats:
     """Run the plant on `bus` until `duration_s` simulated seconds or `stop` is set.
 
-    Returns the counters. `on_tick(plant, stats)` runs after every physics
+    Returns the counters. `faults` injects frame and plant faults
+    (sim_bridge.faults). `on_tick(plant, stats)` runs after every physics
     step (tests, tracing). The bus is not closed here.
     """
     if ee_divider < 1:
         raise ValueError(f"ee_divider must be >= 1, got {ee_divider}")
-    stop = stop or threading.Event()
-    codec = _Codec(node)
-    stats = BridgeStats()
-    max_ticks = None if duration_s is None else int(round(duration_s / plant.dt_s))
+    if faults is not None and faults.stop_encoder and lockstep:
+        raise ValueError("stop_encoder needs real-time mode: in lockstep nothing would advance")
+    loop = _Loop(bus, plant, node, ee_divider, stop or threading.Event(), duration_s, faults, on_tick)
     t_start = time.monotonic()
     try:
         if lockstep:
-            _lockstep(bus, plant, codec, stats, stop, max_ticks, ee_divider,
-                      resend_timeout_s, startup_resend_s, on_tick)
+            loop.lockstep(resend_timeout_s, startup_resend_s)
         else:
-            _realtime(bus, plant, codec, stats, stop, max_ticks, ee_divider,
-                      torque_timeout_s, max_lag_s, brake_until_first_torque, on_tick)
+            loop.realtime(torque_timeout_s, max_lag_s, brake_until_first_torque)
     finally:
-        stats.wall_s = time.monotonic() - t_start
-    return stats
+        loop.stats.wall_s = time.monotonic() - t_start
+        if faults is not None:
+            loop.stats.extra["faults"] = loop.fault_counters.as_dict()
+    return loop.stats
 
 
-class _Sender:
-    def __init__(self, bus: can.BusABC, plant: Plant, codec: _Codec, stats: BridgeStats, ee_divider: int):
-        self.bus, self.plant, self.codec, self.stats, self.ee_divider = bus, plant, codec, stats, ee_divider
+class _Loop:
+    """State shared by the two modes: the plant, the bus, the tick counter, faults."""
+
+    def __init__(self, bus, plant: Plant, node: int, ee_divider: int, stop: threading.Event,
+                 duration_s: float | None, faults: FaultSpec | None, on_tick) -> None:
+        self.plant, self.stop, self.on_tick, self.ee_divider = plant, stop, on_tick, ee_divider
+        self.codec = _Codec(node)
+        self.stats = BridgeStats()
+        self.max_ticks = None if duration_s is None else int(round(duration_s / plant.dt_s))
+        self.fault_counters = FaultCounters()
+        self.pf = None
+        if faults is not None and faults.frame_faults:
+            bus = FaultyBus(bus, faults, self.fault_counters)
+        if faults is not None and faults.any:
+            self.pf = PlantFaults(faults, self.fault_counters)
+        self.bus = bus
+        self.tick = 0
         self.ee_seq = 0
+
+    # -- helpers ---------------------------------------------------------------------------
+    def running(self) -> bool:
+        return not self.stop.is_set() and (self.max_ticks is None or self.stats.ticks < self.max_ticks)
+
+    @property
+    def run_t(self) -> float:
+        return self.stats.ticks * self.plant.dt_s
 
     def _send(self, msg: can.Message) -> bool:
         try:
@@ -167,106 +205,126 @@ class _Sender:
             self.stats.send_errors += 1
             return False
 
-    def encoder(self, tick: int) -> None:
-        if self._send(self.codec.encoder(tick, self.plant.joint_positions())):
+    def send_encoder(self) -> None:
+        q = self.plant.joint_positions()
+        if self.pf is not None:
+            q = self.pf.encoder_q(self.run_t, q)
+            if q is None:
+                return
+        if self._send(self.codec.encoder(self.tick, q)):
             self.stats.encoder_sent += 1
 
-    def after_step(self, tick: int) -> None:
-        """ENCODER of the new state, PLANT_EE every ee_divider-th tick."""
-        self.encoder(tick)
+    def step(self, tau, brake: bool) -> None:
+        """One physics tick, then ENCODER (and PLANT_EE every ee_divider-th tick)."""
+        if self.pf is not None:
+            stalled = self.pf.stalled(self.run_t)
+            if stalled != self.plant.stalled:
+                self.plant.set_stalled(stalled)
+            self.fault_counters.stall_ticks += bool(stalled)
+        self.plant.step(tau, brake)
+        self.stats.ticks += 1
+        self.stats.brake_ticks += brake
+        self.tick = (self.tick + 1) % TICK_MOD
+        self.send_encoder()
         if self.stats.ticks % self.ee_divider == 0:
             if self._send(self.codec.ee(self.ee_seq, self.plant.ee_position())):
                 self.stats.ee_sent += 1
             self.ee_seq = (self.ee_seq + 1) % EE_SEQ_MOD
+        if self.on_tick is not None:
+            self.on_tick(self.plant, self.stats)
 
+    def maybe_restart(self) -> bool:
+        """Fault injection: a plant restart due now? Then go silent, come back at home."""
+        if self.pf is None:
+            return False
+        gap = self.pf.restart_gap(self.run_t)
+        if gap is None:
+            return False
+        end = time.monotonic() + gap
+        while time.monotonic() < end and not self.stop.is_set():
+            self.bus.recv(timeout=min(0.05, max(0.0, end - time.monotonic())))  # frames into the void
+        self.plant.reset()
+        self.tick, self.ee_seq = 0, 0
+        return True
 
-def _lockstep(bus, plant, codec, stats, stop, max_ticks, ee_divider,
-              resend_timeout_s, startup_resend_s, on_tick) -> None:
-    tx = _Sender(bus, plant, codec, stats, ee_divider)
-    tick = 0
-    answered = False
-    tx.encoder(tick)
-    last_tx = time.monotonic()
-    while not stop.is_set() and (max_ticks is None or stats.ticks < max_ticks):
-        wait = resend_timeout_s if answered else startup_resend_s
-        remaining = last_tx + wait - time.monotonic()
-        if remaining <= 0:
-            tx.encoder(tick)
-            last_tx = time.monotonic()
-            if answered:
-                stats.resends += 1
-            continue
-        msg = bus.recv(timeout=min(remaining, 0.1))  # 0.1 s: stop stays responsive
-        if msg is None:
-            continue
-        sig = codec.torque(msg)
-        if sig is None:
-            continue
-        stats.torque_rx += 1
-        if sig["TQ_TICK"] != tick:
-            stats.stale_torque += 1
-            continue
-        answered = True
-        tau, brake = _tau(sig)
-        plant.step(tau, brake)
-        stats.ticks += 1
-        stats.torque_applied += 1
-        stats.brake_ticks += brake
-        tick = (tick + 1) % TICK_MOD
-        tx.after_step(tick)
+    # -- lockstep --------------------------------------------------------------------------
+    def lockstep(self, resend_timeout_s: float, startup_resend_s: float) -> None:
+        stats, codec = self.stats, self.codec
+        answered = False
+        self.send_encoder()
         last_tx = time.monotonic()
-        if on_tick is not None:
-            on_tick(plant, stats)
-
-
-def _realtime(bus, plant, codec, stats, stop, max_ticks, ee_divider,
-              torque_timeout_s, max_lag_s, brake_until_first_torque, on_tick) -> None:
-    tx = _Sender(bus, plant, codec, stats, ee_divider)
-    dt = plant.dt_s
-    tick = 0
-    # Until the first torque frame the brake holds the arm (a drive powers up
-    # braked), so a plant started before its firmware does not sag.
-    tau, brake = [0.0, 0.0, 0.0], bool(brake_until_first_torque)
-    last_rx = None              # monotonic time of the last torque frame
-    timed_out = False           # becomes True when an established stream stops
-    tx.encoder(tick)
-    t0 = time.monotonic()
-    k = 0                       # ticks since t0 (the schedule)
-    while not stop.is_set() and (max_ticks is None or stats.ticks < max_ticks):
-        deadline = t0 + (k + 1) * dt
-        # Collect torque frames until this tick's deadline (latest wins).
-        drained = 0
-        while True:
-            now = time.monotonic()
-            remaining = deadline - now
-            msg = bus.recv(timeout=max(0.0, remaining)) if remaining > 0 else bus.recv(timeout=0.0)
+        while self.running():
+            wait = resend_timeout_s if answered else startup_resend_s
+            remaining = last_tx + wait - time.monotonic()
+            if remaining <= 0:
+                self.send_encoder()
+                last_tx = time.monotonic()
+                if answered:
+                    stats.resends += 1
+                continue
+            msg = self.bus.recv(timeout=min(remaining, 0.1))  # 0.1 s: stop stays responsive
             if msg is None:
-                if remaining <= 0 or time.monotonic() >= deadline:
-                    break
                 continue
             sig = codec.torque(msg)
-            drained += 1
-            if drained > 1000:  # a flood cannot starve the physics
-                break
-            if sig is not None:
-                stats.torque_rx += 1
-                tau, brake = _tau(sig)
-                last_rx = time.monotonic()
-                timed_out = False
-        now = time.monotonic()
-        if now - deadline > dt:
-            stats.overruns += 1
-            if now - deadline > max_lag_s:
-                stats.resyncs += 1
-                t0, k = now - (k + 1) * dt, k  # restart the schedule at now
-        if not timed_out and last_rx is not None and now - last_rx > torque_timeout_s:
-            timed_out = True
-            stats.torque_timeouts += 1
-        plant.step([0.0, 0.0, 0.0] if timed_out else tau, brake)
-        stats.ticks += 1
-        stats.brake_ticks += brake
-        k += 1
-        tick = (tick + 1) % TICK_MOD
-        tx.after_step(tick)
-        if on_tick is not None:
-            on_tick(plant, stats)
+            if sig is None:
+                continue
+            stats.torque_rx += 1
+            if sig["TQ_TICK"] != self.tick:
+                stats.stale_torque += 1
+                continue
+            answered = True
+            tau, brake = _tau(sig)
+            stats.torque_applied += 1
+            self.step(tau, brake)
+            if self.maybe_restart():
+                answered = False
+                self.send_encoder()
+            last_tx = time.monotonic()
+
+    # -- real time -------------------------------------------------------------------------
+    def realtime(self, torque_timeout_s: float, max_lag_s: float, brake_until_first_torque: bool) -> None:
+        stats, codec, dt = self.stats, self.codec, self.plant.dt_s
+        # Until the first torque frame the brake holds the arm (a drive powers up
+        # braked), so a plant started before its firmware does not sag.
+        tau, brake = [0.0, 0.0, 0.0], bool(brake_until_first_torque)
+        last_rx = None              # monotonic time of the last torque frame
+        timed_out = False           # becomes True when an established stream stops
+        self.send_encoder()
+        t0 = time.monotonic()
+        k = 0                       # ticks since t0 (the schedule)
+        while self.running():
+            deadline = t0 + (k + 1) * dt
+            # Collect torque frames until this tick's deadline (latest wins).
+            drained = 0
+            while True:
+                remaining = deadline - time.monotonic()
+                msg = self.bus.recv(timeout=max(0.0, remaining))
+                if msg is None:
+                    if remaining <= 0 or time.monotonic() >= deadline:
+                        break
+                    continue
+                drained += 1
+                sig = codec.torque(msg)
+                if sig is not None:
+                    stats.torque_rx += 1
+                    tau, brake = _tau(sig)
+                    last_rx = time.monotonic()
+                    timed_out = False
+                if drained > 1000:  # a flood cannot starve the physics
+                    break
+            now = time.monotonic()
+            if now - deadline > dt:
+                stats.overruns += 1
+                if now - deadline > max_lag_s:
+                    stats.resyncs += 1
+                    t0 = now - (k + 1) * dt  # restart the schedule at now
+            if not timed_out and last_rx is not None and now - last_rx > torque_timeout_s:
+                timed_out = True
+                stats.torque_timeouts += 1
+            self.step([0.0, 0.0, 0.0] if timed_out else tau, brake)
+            k += 1
+            if self.maybe_restart():
+                tau, brake = [0.0, 0.0, 0.0], bool(brake_until_first_torque)
+                last_rx, timed_out = None, False
+                self.send_encoder()
+                t0, k = time.monotonic(), 0

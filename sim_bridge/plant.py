@@ -6,12 +6,18 @@ API (stable; other modules and tests rely on it)::
     plant.step(torques_nm, brake=False)   # one physics tick of dt_s (1 ms)
     plant.joint_positions() -> np.ndarray (3,)   rad
     plant.joint_velocities() -> np.ndarray (3,)  rad/s
+    plant.joint_state() -> (q, qdot)             both in one PyBullet call
     plant.ee_position() -> np.ndarray (3,)       m, base frame (the tip)
     plant.sim_time_s, plant.ticks                simulated time and steps since reset
-    plant.applied_torques -> np.ndarray (3,)     what the last step applied (N*m)
+    plant.applied_torques -> np.ndarray (3,)     the drive torques of the last step, after
+                                                 clamping (N*m; 0 when braked)
     plant.braked -> bool                         whether the last step was braked
     plant.params                                 ArmParams (masses, lengths, limits)
-    plant.reset(q)                               joints to q, velocities 0, time 0
+    plant.reset(q)                               joints to q, velocities 0, time 0,
+                                                 brake off, no stall
+    plant.set_stalled({1})                       block joints (fault injection)
+    plant.dynamics_info("link_1") -> (mass, inertia diag) as PyBullet holds them
+    plant.client_id, plant.body                  PyBullet handles (tests, tools)
     plant.close()                                (also a context manager)
 
 `robot_cfg` is the dict of configs/robot.toml (armhil.config.robot()).
@@ -34,6 +40,8 @@ Physics choices:
 - Torques are clamped to [limits] effort_nm (a drive's saturation); a
   non-finite torque is applied as 0.
 - Joint limits +-3.1415 rad come from the URDF; PyBullet enforces them.
+- Stall (`set_stalled`, fault injection): the joint is blocked by a position
+  motor of STALL_FORCE_NM; its drive torque goes into the block.
 - Brake (`brake=True`): torques are ignored and each joint is held at the
   angle it had when the brake engaged, by PyBullet's position motor (gains 1,
   1: full correction each step) with a maximum force equal to the joint's
@@ -56,6 +64,8 @@ from .urdf import JOINT_NAMES, TIP_LINK, VELOCITY_LIMIT_RAD_S, ArmParams, urdf_t
 
 GRAVITY_M_S2 = 9.81
 DT_S = 1e-3
+#: Force of the motor that blocks a stalled joint (N*m): a mechanical stop.
+STALL_FORCE_NM = 1e6
 
 
 class Plant:
@@ -107,8 +117,6 @@ class Plant:
         except Exception:
             p.disconnect(physicsClientId=c)
             raise
-        self.braked = False
-        self.applied_torques = np.zeros(3)
         self.reset(self.home)
 
     # -- helpers -------------------------------------------------------------------------
@@ -131,12 +139,13 @@ class Plant:
         return self._cid
 
     def reset(self, q: Sequence[float] | None = None) -> None:
-        """Joints to `q` (default: home), velocities 0, brake off, time and ticks 0."""
+        """Joints to `q` (default: home), velocities 0, brake and stalls off, time and ticks 0."""
         q = self.home if q is None else self._check_q(q, "q")
         for j, qj in zip(self.joint_ids, q):
             p.resetJointState(self.body, j, float(qj), 0.0, physicsClientId=self._cid)
-        if self.braked:
-            self._motors_off()
+        self._motors_off()
+        self._hold = [0.0, 0.0, 0.0]   # hold-motor force per joint (0: free)
+        self._stalled = self._stalled_applied = frozenset()
         self.braked = False
         self.applied_torques = np.zeros(3)
         self.ticks = 0
@@ -145,30 +154,60 @@ class Plant:
     def sim_time_s(self) -> float:
         return self.ticks * self.dt_s
 
+    def set_stalled(self, joints) -> None:
+        """Block `joints` (indices 0..2) mechanically from the next step on; () frees them.
+
+        A stalled joint is held where it is by a position motor of STALL_FORCE_NM
+        (far beyond any drive); the drive's torque on it goes into the block.
+        Fault injection (sim_bridge.faults) uses this; so can tests.
+        """
+        js = frozenset(int(j) for j in joints)
+        if not js <= {0, 1, 2}:
+            raise ValueError(f"joints must be in 0..2, got {sorted(js)}")
+        self._stalled = js
+
+    @property
+    def stalled(self) -> frozenset:
+        return self._stalled
+
+    def _set_holds(self, brake: bool) -> None:
+        """Switch each joint's hold motor on/off: brake (effort limit) or stall (a block)."""
+        for k, j in enumerate(self.joint_ids):
+            want = STALL_FORCE_NM if k in self._stalled else float(self._effort[k]) if brake else 0.0
+            if want == self._hold[k]:
+                continue
+            if want > 0.0:
+                # Hold the angle it has now (a position motor: a pure velocity
+                # motor lets a loaded arm creep by ~1e-2 rad/s).
+                q = p.getJointState(self.body, j, physicsClientId=self._cid)[0]
+                p.setJointMotorControl2(self.body, j, p.POSITION_CONTROL, targetPosition=q,
+                                        targetVelocity=0.0, force=want, positionGain=1.0,
+                                        velocityGain=1.0, physicsClientId=self._cid)
+            else:
+                p.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
+                                        force=0.0, physicsClientId=self._cid)
+            self._hold[k] = want
+
     def step(self, torques: Sequence[float], brake: bool = False) -> None:
         """Apply `torques` (N*m, clamped to the effort limits) for one tick, or hold (brake)."""
         c = self._cid
+        brake = bool(brake)
+        if brake != self.braked or self._stalled != self._stalled_applied:
+            self._set_holds(brake)
+            self._stalled_applied = self._stalled
+        self.braked = brake
         if brake:
-            if not self.braked:
-                # Hold the pose the brake caught (a position motor: a pure
-                # velocity motor lets a loaded arm creep by ~1e-2 rad/s).
-                p.setJointMotorControlArray(self.body, self.joint_ids, p.POSITION_CONTROL,
-                                            targetPositions=self.joint_positions().tolist(),
-                                            targetVelocities=[0.0] * 3, forces=self._effort.tolist(),
-                                            positionGains=[1.0] * 3, velocityGains=[1.0] * 3,
-                                            physicsClientId=c)
-                self.braked = True
             self.applied_torques = np.zeros(3)
         else:
-            if self.braked:
-                self._motors_off()
-                self.braked = False
             tau = np.asarray(torques, dtype=float).reshape(3)
             tau = np.where(np.isfinite(tau), tau, 0.0)
             tau = np.clip(tau, -self._effort, self._effort)
+            self.applied_torques = tau
+            if self._stalled:
+                tau = tau.copy()
+                tau[list(self._stalled)] = 0.0   # taken by the block, not by the link
             p.setJointMotorControlArray(self.body, self.joint_ids, p.TORQUE_CONTROL,
                                         forces=tau.tolist(), physicsClientId=c)
-            self.applied_torques = tau
         p.stepSimulation(physicsClientId=c)
         self.ticks += 1
 

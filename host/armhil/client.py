@@ -40,7 +40,7 @@ GOAL_RANGE_M = 3.2767
 
 
 def goal_frame(node: int, goal_id: int, xyz, branch: str = "nearest",
-               move_time_s: float = 0.0) -> can.Message:
+               move_time_s: float = 0.0, line: bool = False) -> can.Message:
     for axis, v in zip("xyz", xyz):
         if not math.isfinite(v):
             raise ArmhilError(f"goal {axis} must be a finite number, got {v}")
@@ -49,11 +49,12 @@ def goal_frame(node: int, goal_id: int, xyz, branch: str = "nearest",
                               f"(|{axis}| <= {GOAL_RANGE_M} m)")
     if branch not in BRANCHES:
         raise ArmhilError(f"branch must be one of {', '.join(BRANCHES)}, got {branch!r}")
-    if not 0.0 <= move_time_s <= 6.3:
-        raise ArmhilError(f"move time must be 0..6.3 s, got {move_time_s}")
+    if not 0.0 <= move_time_s <= 6.2:
+        raise ArmhilError(f"move time must be 0..6.2 s, got {move_time_s}")
     return encode("CART_GOAL", node, GOAL_X=round(xyz[0], 4), GOAL_Y=round(xyz[1], 4),
                   GOAL_Z=round(xyz[2], 4), GOAL_ID=goal_id & 0xFF,
-                  GOAL_BRANCH=BRANCHES[branch], GOAL_MOVE_TIME=round(move_time_s, 1))
+                  GOAL_BRANCH=BRANCHES[branch], GOAL_LINE=int(line),
+                  GOAL_MOVE_TIME=round(move_time_s / 0.2) * 0.2)
 
 
 def goal_event(sig: dict) -> GoalEvent:
@@ -93,10 +94,10 @@ class GoalWaiter:
 
 
 def send_goal(bus: can.BusABC, node: int, xyz, *, goal_id: int, branch: str = "nearest",
-              move_time_s: float = 0.0, wait: bool = False, timeout_s: float = 15.0,
-              on_event=None) -> GoalWaiter:
+              move_time_s: float = 0.0, line: bool = False, wait: bool = False,
+              timeout_s: float = 15.0, on_event=None) -> GoalWaiter:
     """Send a Cartesian goal and wait for its answer (and, with wait, its end)."""
-    msg = goal_frame(node, goal_id, xyz, branch, move_time_s)
+    msg = goal_frame(node, goal_id, xyz, branch, move_time_s, line)
     waiter = GoalWaiter(goal_id)
     bus.send(msg)
     deadline = time.monotonic() + timeout_s
@@ -137,3 +138,96 @@ def read_status(bus: can.BusABC, node: int, timeout_s: float = 1.0) -> dict | No
                 "deadline_misses": int(s["FS_DEADLINE_MISSES"]),
             }
     return None
+
+
+# ---- commands and parameters ------------------------------------------------
+
+COMMANDS = {"enable": 1, "disable": 2, "clear": 3}
+PARAMS = {"p": 0, "i": 1, "d": 2, "i_clamp": 3, "effort_limit": 4, "d_filter_hz": 5,
+          "d_on_measurement": 6, "gravity_comp": 7, "payload_kg": 8, "max_speed": 9}
+PER_JOINT = {"p", "i", "d", "i_clamp", "effort_limit", "d_filter_hz", "d_on_measurement"}
+PARAM_RESULTS = {0: "ok", 1: "out_of_range", 2: "unknown_param", 3: "bad_joint", 4: "wrong_state"}
+CMD_RESULTS = {0: "ok", 1: "wrong_state", 2: "unknown_command"}
+PARAM_VALUE_MAX = (2**32 - 1) / 65536
+
+
+def _await(bus: can.BusABC, node: int, name: str, match, timeout_s: float):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        rx = bus.recv(timeout=max(0.0, min(0.1, deadline - time.monotonic())))
+        if rx is None:
+            continue
+        d = decode(rx, node)
+        if d and d[0] == name and match(d[1]):
+            return d[1]
+    return None
+
+
+def send_command(bus: can.BusABC, node: int, command: str, seq: int = 0,
+                 timeout_s: float = 2.0) -> dict:
+    """ENABLE / DISABLE / CLEAR_FAULT; returns {"result", "state"}."""
+    if command not in COMMANDS:
+        raise ArmhilError(f"unknown command {command!r} (have: {', '.join(COMMANDS)})")
+    code, seq = COMMANDS[command], seq & 0xFF
+    bus.send(encode("COMMAND", node, CMD_CODE=code, CMD_SEQ=seq))
+    a = _await(bus, node, "COMMAND_ACK",
+               lambda s: int(s["CA_SEQ"]) == seq and int(s["CA_CODE"]) == code, timeout_s)
+    if a is None:
+        raise ArmhilError(f"no answer to {command} from node {node} within {timeout_s:g} s "
+                          "(is the firmware running on this bus?)")
+    return {"result": CMD_RESULTS.get(int(a["CA_RESULT"]), str(a["CA_RESULT"])),
+            "state": STATE_NAMES.get(int(a["CA_STATE"]), str(a["CA_STATE"]))}
+
+
+def send_estop(bus: can.BusABC, node: int):
+    bus.send(encode("ESTOP", node, ESTOP_REQUEST=1))
+
+
+def param_value_q16(name: str, value: float) -> int:
+    """A parameter value as the wire's unsigned Q16, refusing what cannot be sent."""
+    if not math.isfinite(value):
+        raise ArmhilError(f"{name} must be a finite number, got {value}")
+    if not 0.0 <= value <= PARAM_VALUE_MAX:
+        raise ArmhilError(f"{name} must be within 0..{PARAM_VALUE_MAX:.0f}, got {value}")
+    return round(value * 65536)
+
+
+def _param_exchange(bus, node, msg, joint, param, seq, timeout_s):
+    bus.send(msg)
+    a = _await(bus, node, "PARAM_ACK",
+               lambda s: int(s["PA_SEQ"]) == seq and int(s["PA_PARAM"]) == param
+               and int(s["PA_JOINT"]) == joint & 15, timeout_s)
+    if a is None:
+        raise ArmhilError(f"no PARAM_ACK from node {node} within {timeout_s:g} s")
+    return {"result": PARAM_RESULTS.get(int(a["PA_RESULT"]), str(a["PA_RESULT"])),
+            "value": float(a["PA_VALUE"])}
+
+
+def set_param(bus: can.BusABC, node: int, joint: int, name: str, value: float,
+              seq: int = 0, timeout_s: float = 2.0) -> dict:
+    """Set one parameter; returns {"result", "value" (the value now active)}."""
+    if name not in PARAMS:
+        raise ArmhilError(f"unknown parameter {name!r} (have: {', '.join(PARAMS)})")
+    raw = param_value_q16(name, value)
+    seq = seq & 0xFF
+    msg = encode("PARAM_SET", node, PS_SEQ=seq, PS_JOINT=joint, PS_PARAM=PARAMS[name],
+                 PS_VALUE=raw / 65536)
+    return _param_exchange(bus, node, msg, joint, PARAMS[name], seq, timeout_s)
+
+
+def get_param(bus: can.BusABC, node: int, joint: int, name: str, seq: int = 0,
+              timeout_s: float = 2.0) -> dict:
+    if name not in PARAMS:
+        raise ArmhilError(f"unknown parameter {name!r} (have: {', '.join(PARAMS)})")
+    seq = seq & 0xFF
+    msg = encode("PARAM_GET", node, PG_SEQ=seq, PG_JOINT=joint, PG_PARAM=PARAMS[name])
+    return _param_exchange(bus, node, msg, joint, PARAMS[name], seq, timeout_s)
+
+
+def joint_target_frame(node: int, q, mode: str = "move", seq: int = 0) -> can.Message:
+    modes = {"move": 0, "step": 1, "stream": 2}
+    for j, v in enumerate(q):
+        if not math.isfinite(v) or abs(v) >= 4.0:
+            raise ArmhilError(f"joint {j} target must be a finite angle within +-4 rad, got {v}")
+    return encode("JOINT_TARGET", node, JT_Q0=q[0], JT_Q1=q[1], JT_Q2=q[2],
+                  JT_MODE=modes[mode], JT_SEQ=seq & 31)

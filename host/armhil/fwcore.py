@@ -149,9 +149,10 @@ def _finite(v: float, what: str) -> float:
 
 def _to_q(v: float, scale: float, limit: float, what: str, unit: str) -> int:
     v = _finite(v, what)
-    if abs(v) >= limit:
+    i = int(round(v * scale))
+    if not -(1 << 31) <= i < (1 << 31):
         raise ValueError(f"{what} = {v} {unit} is outside the core's range of +-{limit:g} {unit}")
-    return int(round(v * scale))
+    return i
 
 
 def rad_q28(v: float, what: str = "angle") -> int:
@@ -160,6 +161,14 @@ def rad_q28(v: float, what: str = "angle") -> int:
 
 def m_q24(v: float, what: str = "position") -> int:
     return _to_q(v, Q24, 128.0, what, "m")
+
+
+def target_q24(v: float, what: str = "position") -> int:
+    """A target position: finite, saturated to the Q24 range. Saturation keeps
+    the answer: any coordinate beyond +-16 m is outside every supported arm's
+    outer shell, which the core then reports."""
+    v = _finite(v, what)
+    return max(-(1 << 31), min((1 << 31) - 1, int(round(v * Q24))))
 
 
 def _vec(values: Sequence[float], conv, what: str) -> Any:
@@ -177,9 +186,12 @@ def _np_q(a: Any, scale: float, limit: float, what: str) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"{what} must have shape (n, 3), got {a.shape}")
-    if not np.all(np.isfinite(a)) or np.any(np.abs(a) >= limit):
-        raise ValueError(f"{what}: values must be finite and within +-{limit:g}")
-    return np.ascontiguousarray(np.rint(a * scale).astype(np.int32))
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what}: values must be finite")
+    i = np.rint(a * scale)
+    if np.any(i < -2.0 ** 31) or np.any(i >= 2.0 ** 31):
+        raise ValueError(f"{what}: values must be within +-{limit:g}")
+    return np.ascontiguousarray(i.astype(np.int32))
 
 
 def _ptr(a: np.ndarray) -> int:
@@ -276,7 +288,7 @@ class IkResult:
 def ik(p: Sequence[float], robot: Robot | None = None, q0_hint: float = 0.0) -> IkResult:
     """Every IK solution of position p (m)."""
     s = _Solutions()
-    r = lib().fw_kin_ik(_ref(_cfg(robot)), _vec(p, m_q24, "p"), rad_q28(q0_hint, "q0_hint"), _ref(s))
+    r = lib().fw_kin_ik(_ref(_cfg(robot)), _vec(p, target_q24, "p"), rad_q28(q0_hint, "q0_hint"), _ref(s))
     sols = tuple(tuple(s.q_rad_q28[i][j] / Q28 for j in range(3)) for i in range(s.count))
     return IkResult(Reason(r), sols, tuple(bool(s.within_limits[i]) for i in range(s.count)))
 
@@ -285,14 +297,14 @@ def ik_select(p: Sequence[float], q_now: Sequence[float], branch: Branch = Branc
               robot: Robot | None = None) -> tuple[Reason, tuple[float, float, float]]:
     """The controller's choice: (reason, q); q is q_now when not reachable."""
     out = (_I32 * 3)()
-    r = lib().fw_kin_ik_select(_ref(_cfg(robot)), _vec(p, m_q24, "p"), int(branch),
+    r = lib().fw_kin_ik_select(_ref(_cfg(robot)), _vec(p, target_q24, "p"), int(branch),
                                _vec(q_now, rad_q28, "q_now"), out)
     return Reason(r), tuple(v / Q28 for v in out)  # type: ignore[return-value]
 
 
 def workspace(p: Sequence[float], robot: Robot | None = None) -> Reason:
     """Reason.OK or the first failed workspace constraint (order: see kin.h)."""
-    return Reason(lib().fw_kin_workspace(_ref(_cfg(robot)), _vec(p, m_q24, "p")))
+    return Reason(lib().fw_kin_workspace(_ref(_cfg(robot)), _vec(p, target_q24, "p")))
 
 
 def jacobian(q: Sequence[float], robot: Robot | None = None) -> list[list[float]]:

@@ -27,7 +27,7 @@ import can
 
 from . import ROOT, ArmhilError, config
 from .bus import link_spec, open_bus, resolve
-from .client import GoalWaiter, goal_frame, read_status
+from .client import GoalWaiter, goal_frame, read_status, send_command
 from .geometry import expected_reachable
 from .protocol import decode
 
@@ -35,7 +35,8 @@ FIRMWARE = ROOT / "build" / "armfw"
 
 
 def firmware_cmd(interface: str, channel: str, node: int, lockstep: bool, gains: dict,
-                 robot_cfg: dict, rates_cfg: dict, allow_real_network: bool = False) -> list[str]:
+                 robot_cfg: dict, rates_cfg: dict, allow_real_network: bool = False,
+                 payload: float | None = None) -> list[str]:
     if not FIRMWARE.exists():
         raise ArmhilError(f"{FIRMWARE} is missing: run `make` first")
     g, m = robot_cfg["geometry"], rates_cfg["motion"]
@@ -54,6 +55,14 @@ def firmware_cmd(interface: str, channel: str, node: int, lockstep: bool, gains:
            "--encoder-timeout-ms", str(rates_cfg["encoder_timeout_ms"])]
     for j in range(3):
         cmd += ["--gains", f"{j},{gains['p'][j]},{gains['i'][j]},{gains['d'][j]},{gains['i_clamp'][j]}"]
+    mass = robot_cfg["mass"]
+    cmd += ["--masses", csv3(mass["link_mass_kg"]), "--casing-mass", repr(float(mass["casing_mass_kg"])),
+            "--payload", repr(float(mass["ee_mass_kg"] if payload is None else payload)),
+            "--d-filter-hz", str(int(gains.get("d_filter_hz", 0)))]
+    if gains.get("d_on_measurement", False):
+        cmd.append("--d-on-measurement")
+    if gains.get("gravity_comp", False):
+        cmd.append("--gravity-comp")
     if lockstep:
         cmd.append("--lockstep")
     if allow_real_network:
@@ -112,14 +121,16 @@ class Stack:
         self.log_dir = Path(log_dir or ROOT / ".run")
         self.procs: dict[str, subprocess.Popen] = {}
 
-    def start(self, bus: can.BusABC, timeout_s: float = 60.0):
-        """Start plant and firmware; return once the firmware is ENABLED."""
+    def start(self, bus: can.BusABC, timeout_s: float = 60.0, enable: bool = True):
+        """Start plant and firmware; enable the firmware once it reports IDLE
+        (it holds the pose the plant starts in) and return its status."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
         cmds = {
             "plant": plant_cmd(self.interface, self.channel, self.node, self.lockstep,
                                self.payload, self.allow),
             "firmware": firmware_cmd(self.interface, self.channel, self.node, self.lockstep,
-                                     self.gains, self.robot, self.rates, self.allow),
+                                     self.gains, self.robot, self.rates, self.allow,
+                                     self.payload),
         }
         for name, cmd in cmds.items():
             log = open(self.log_dir / f"{name}.log", "w")
@@ -130,8 +141,10 @@ class Stack:
         while time.monotonic() < deadline:
             self.check_alive()
             s = read_status(bus, self.node, timeout_s=0.5)
-            if s and s["state"] == "ENABLED":
+            if s and (s["state"] == "ENABLED" or (s["state"] == "IDLE" and not enable)):
                 return s
+            if s and s["state"] == "IDLE":
+                send_command(bus, self.node, "enable")
         self.stop()
         raise ArmhilError(f"firmware did not come up within {timeout_s:g} s "
                           f"(logs in {self.log_dir})")

@@ -41,6 +41,19 @@ def test_cli_lockstep_duration(bus_factory, tmp_path):
     assert fw.encoders[0][1] == pytest.approx((0.0, 0.5, -1.0), abs=2 ** -16)
 
 
+def test_cli_fault_flags_reach_the_bridge(bus_factory, tmp_path):
+    stats_path = tmp_path / "stats.json"
+    with FakeFirmware(bus_factory()) as fw:
+        r = subprocess.run(plant_cmd(bus_factory, "--lockstep", "--duration", "0.3", "--restart-at", "0.1:0.05",
+                                     "--stall", "2:0.0:0.3", "--stats-json", str(stats_path)),
+                           capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.rstrip().endswith("faults=on")
+    f = json.loads(stats_path.read_text())["extra"]["faults"]
+    assert f["restarts"] == 1 and f["stall_ticks"] == 300
+    assert len({round(q[2], 6) for _, q in fw.encoders}) == 1   # joint 2 never moved
+
+
 def test_cli_realtime_stops_cleanly_on_sigterm(bus_factory):
     with FakeFirmware(bus_factory()):
         proc = subprocess.Popen(plant_cmd(bus_factory), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -60,7 +73,11 @@ def test_cli_realtime_stops_cleanly_on_sigterm(bus_factory):
 
 @pytest.mark.parametrize("args, needle", [(["--node", "99"], "node"),
                                           (["--duration", "-1"], "duration"),
-                                          (["--gui"], "DISPLAY")])
+                                          (["--gui"], "DISPLAY"),
+                                          (["--drop", "2"], "drop"),
+                                          (["--stall", "4:0:1"], "stall"),
+                                          (["--delay", "0.1"], "--delay"),
+                                          (["--lockstep", "--stop-encoder", "0.1:0.2"], "real-time")])
 def test_cli_errors_are_one_line(bus_factory, args, needle):
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     r = subprocess.run(plant_cmd(bus_factory, *args), capture_output=True, text=True, timeout=30, env=env)

@@ -157,3 +157,40 @@ def test_bad_arguments(robot_cfg):
         Plant(robot_cfg, payload_kg=-1.0)
     with pytest.raises(ValueError):
         Plant(robot_cfg, home=[0.0, 1.0])
+
+
+def test_stall_blocks_one_joint_and_survives_brake_cycles(robot_cfg):
+    q = np.array([0.0, 0.0, 0.0])
+    with Plant(robot_cfg, payload_kg=30.0, home=q) as pl:
+        pl.set_stalled({1})
+        for _ in range(100):
+            pl.step([0, 3000.0, 0])          # full torque into the block
+        assert abs(pl.joint_positions()[1]) < 1e-4
+        assert pl.joint_positions()[2] < -0.01   # joint 2 is free: it sags
+        for _ in range(50):
+            pl.step([0, 0, 0], brake=True)
+        for _ in range(50):
+            pl.step([0, 0, 0])               # brake off: joint 1 still blocked
+        assert abs(pl.joint_positions()[1]) < 1e-4
+        pl.set_stalled(())
+        for _ in range(100):
+            pl.step([0, 0, 0])
+        assert pl.joint_positions()[1] < -0.01
+        with pytest.raises(ValueError):
+            pl.set_stalled({3})
+
+
+def test_encoder_codec_clamps_and_quantises():
+    from armhil import protocol
+    from sim_bridge.bridge import _Codec
+
+    codec = _Codec(1)
+    msg = codec.encoder(127, [5.0, -4.5, 0.123456])
+    name, s = protocol.decode(msg, 1)
+    assert name == "ENCODER_FEEDBACK" and msg.arbitration_id == 0x11
+    assert s["ENC_TICK"] == 127
+    assert s["ENC_Q0"] == pytest.approx(3.99998474121) and s["ENC_Q1"] == -4.0
+    assert s["ENC_Q2"] == pytest.approx(0.123456, abs=2 ** -17)
+    name, s = protocol.decode(codec.ee(15, [1.23456, -0.5, 9.0]), 1)
+    assert name == "PLANT_EE" and s["EE_SEQ"] == 15
+    assert s["EE_X"] == pytest.approx(1.23456, abs=1e-5) and s["EE_Z"] == pytest.approx(5.24287)

@@ -5,23 +5,10 @@ from __future__ import annotations
 
 import ctypes
 import subprocess
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-BUILD = ROOT / "build"
-PROBE = BUILD / "port_probe"
-PROBE_ASAN = BUILD / "port_probe_asan"
-CODEC_LIB = BUILD / "libpycan_msgpack.so"
-
-FLAG_EXTENDED, FLAG_REMOTE, FLAG_FD, FLAG_ERROR = 0x01, 0x02, 0x04, 0x08
-
-
-class FwCanFrame(ctypes.Structure):
-    """fw_can_frame_t (firmware/core/include/fw/can_frame.h)."""
-    _fields_ = [("id", ctypes.c_uint32), ("len", ctypes.c_uint8),
-                ("flags", ctypes.c_uint8), ("data", ctypes.c_uint8 * 64)]
+from port_helpers import CODEC_LIB, PROBE, PROBE_ASAN, ROOT, FwCanFrame
 
 
 @pytest.fixture(scope="session")
@@ -45,51 +32,3 @@ def codec(port_builds):
     lib.fw_pycan_strerror.argtypes = [ctypes.c_int]
     lib.fw_pycan_strerror.restype = ctypes.c_char_p
     return lib
-
-
-class LinkProbe:
-    """build/port_probe in `link` mode: one command line in, one line out."""
-
-    def __init__(self, spec: str, allow_real_network: bool = False, probe: Path = PROBE):
-        args = [str(probe), "link", spec] + (["--allow-real-network"] if allow_real_network else [])
-        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, bufsize=1)
-        self.opened = self.proc.stdout.readline().strip()
-
-    def cmd(self, line: str) -> str:
-        self.proc.stdin.write(line + "\n")
-        self.proc.stdin.flush()
-        out = self.proc.stdout.readline().strip()
-        assert out, f"probe died: {self.proc.stderr.read()}"
-        return out
-
-    def send(self, can_id: int, flags: int, data: bytes, length: int | None = None) -> int:
-        extra = f" {length}" if length is not None else ""
-        out = self.cmd(f"send {can_id:x} {flags} {data.hex() or '-'}{extra}")
-        assert out.startswith("sent "), out
-        return int(out.split()[1])
-
-    def recv(self, timeout_us: int):
-        """(id, flags, len, data) | None on timeout | negative errno."""
-        out = self.cmd(f"recv {timeout_us}")
-        if out == "timeout":
-            return None
-        if out.startswith("error "):
-            return int(out.split()[1])
-        _, cid, flags, length, data = out.split()
-        return int(cid, 16), int(flags), int(length), b"" if data == "-" else bytes.fromhex(data)
-
-    def close(self):
-        if self.proc.poll() is None:
-            try:
-                self.proc.stdin.write("quit\n")
-                self.proc.stdin.flush()
-            except BrokenPipeError:
-                pass
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
-            f.close()

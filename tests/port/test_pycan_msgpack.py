@@ -16,7 +16,7 @@ import msgpack
 import pytest
 from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 
-from conftest import (FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE_ASAN,
+from port_helpers import (FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE_ASAN,
                       FwCanFrame)
 
 # fw_pycan_result_t (pycan_msgpack.h)
@@ -273,7 +273,7 @@ def python_can_view(blob: bytes):
         return "reject"
     d = {k: v for k, v in pairs if k in KEYS}
     try:
-        msg = unpack_message(packd_keep(d), replace={"timestamp": 1.0}, check=True)
+        msg = can.Message(check=True, **{**d, "timestamp": 1.0})
     except Exception:
         return "reject"
     strict = (len(set(keys)) == len(keys) and set(keys) <= set(KEYS)
@@ -284,10 +284,6 @@ def python_can_view(blob: bytes):
               and type(d.get("timestamp", 0.0)) in (int, float)
               and type(d.get("channel")) in (type(None), bool, int, float, str, bytes))
     return (as_tuple(msg), strict)
-
-
-def packd_keep(d):
-    return msgpack.packb(d, use_bin_type=True)
 
 
 def mutants(seed: int, count: int):
@@ -344,3 +340,37 @@ def test_decoder_under_asan_ubsan(port_builds):
     out = r.stdout.splitlines()
     assert len(out) == len(lines)
     assert all(o.startswith(("frame ", "reject ")) for o in out)
+
+
+# ---------------------------------------------------- property: round trip
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@st.composite
+def valid_frames(draw):
+    ext = draw(st.booleans())
+    kind = draw(st.sampled_from(["data", "remote", "fd", "error"]))
+    can_id = draw(st.integers(0, (1 << 29) - 1 if ext else (1 << 11) - 1))
+    flags = FLAG_EXTENDED if ext else 0
+    if kind == "remote":
+        return can_id, flags | FLAG_REMOTE, b"", draw(st.integers(0, 8))
+    if kind == "fd":
+        return can_id, flags | FLAG_FD, draw(st.binary(max_size=64)), None
+    if kind == "error":
+        flags |= FLAG_ERROR | (draw(st.sampled_from([0, FLAG_FD])))
+    return can_id, flags, draw(st.binary(max_size=8)), None
+
+
+@settings(max_examples=400, deadline=None)
+@given(frame=valid_frames(), ts=st.floats(0, 4e9, allow_nan=False))
+def test_round_trip_property(codec, frame, ts):
+    can_id, flags, data, length = frame
+    rc, blob = encode(codec, can_id, flags, data, length, timestamp=ts)
+    assert rc > 0
+    n = len(data) if length is None else length
+    assert decode(codec, blob) == (OK, (can_id, flags, n, data))
+    msg = unpack_message(blob, check=True)
+    assert as_tuple(msg) == (can_id, flags, n, data) and msg.timestamp == ts
+    assert decode(codec, pack_message(msg)) == (OK, (can_id, flags, n, data))

@@ -2,6 +2,7 @@
  * accuracy and the reasons for each method. */
 #include "fw/fixed.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* ---- helpers ---------------------------------------------------------- */
@@ -181,11 +182,12 @@ int32_t fw_cos_q30(int32_t a_rad_q28)
     return c;
 }
 
-/* atan(2^-i) in Q30 rad. */
-static const int32_t cordic_atan_q30[30] = {
-    843314857, 497837829, 263043837, 133525159, 67021687, 33543516, 16775851,
-    8388437, 4194283, 2097149, 1048576, 524288, 262144, 131072, 65536, 32768,
-    16384, 8192, 4096, 2048, 1024, 512, 256, 128, 64, 32, 16, 8, 4, 2
+/* atan(2^-i) in Q60 rad, i = 0..9 */
+#define CORDIC_N 10
+static const int64_t cordic_atan_q60[CORDIC_N] = {
+    905502432259640355, 534549298976576474, 282441168888798124, 143371547418228444,
+    71963988336308046, 36017075762092179, 18012932708689205, 9007016009513623,
+    4503576721087964, 2251796950380271
 };
 
 int32_t fw_atan2_i64_q28(int64_t y, int64_t x)
@@ -193,45 +195,67 @@ int32_t fw_atan2_i64_q28(int64_t y, int64_t x)
     const uint64_t ax = abs_u64(x);
     const uint64_t ay = abs_u64(y);
     const unsigned bl = bitlen_u64(ax > ay ? ax : ay);
-    int32_t xi;
-    int32_t yi;
-    int32_t z = 0; /* Q30 */
+    int64_t z = 0; /* Q60 */
     int64_t offset = 0;
+    int64_t u, u3;
+    int32_t z28;
+    bool x_neg;
+    bool y_neg;
     unsigned i;
 
     if (bl == 0u) {
         return 0;
     }
-    /* Normalise to 29 bits: |x|, |y| < 2^29, so that the CORDIC gain
-     * (1.647) and the sqrt(2) of the diagonal stay below 2^31. */
-    if (bl > 29u) {
-        x >>= bl - 29u;
-        y >>= bl - 29u;
+    /* Normalise to 60 bits (|x|, |y| < 2^60): the CORDIC gain (1.647) and
+     * the sqrt(2) of the diagonal stay below 2^62, and the shifts' truncation
+     * is far below the result's LSB. */
+    if (bl > 60u) {
+        x >>= bl - 60u;
+        y >>= bl - 60u;
     } else {
-        x *= (int64_t)1 << (29u - bl);
-        y *= (int64_t)1 << (29u - bl);
+        x *= (int64_t)1 << (60u - bl);
+        y *= (int64_t)1 << (60u - bl);
     }
-    xi = (int32_t)x;
-    yi = (int32_t)y;
-    if (xi < 0) { /* rotate by pi into the right half plane */
-        offset = yi >= 0 ? FW_PI_Q28 : -FW_PI_Q28;
-        xi = -xi;
-        yi = -yi;
+    y_neg = y < 0;
+    x_neg = x < 0;
+    if (x_neg) { /* rotate by pi into the right half plane */
+        offset = y_neg ? -FW_PI_Q28 : FW_PI_Q28;
+        x = -x;
+        y = -y;
     }
-    for (i = 0; i < 30u; i++) {
-        const int32_t dx = yi >> i;
-        const int32_t dy = xi >> i;
-        if (yi > 0) {
-            xi += dx;
-            yi -= dy;
-            z += cordic_atan_q30[i];
+    /* 10 CORDIC vectoring steps leave a residual angle below atan(2^-9)... */
+    for (i = 0; i < CORDIC_N; i++) {
+        /* branch-free: n = 0 rotates clockwise (y > 0), n = -1 counter-
+         * clockwise; (v ^ n) - n is v or -v. Data-dependent branches here
+         * mispredict half of the time on a pipelined core. */
+        const int64_t n = -(int64_t)(y <= 0);
+        const int64_t dx = y >> i;
+        const int64_t dy = x >> i;
+        x += (dx ^ n) - n;
+        y -= (dy ^ n) - n;
+        z += (cordic_atan_q60[i] ^ n) - n;
+    }
+    /* ...which is atan(u) = u - u^3/3 (+ u^5/5 < 7e-15) of u = y/x, in Q38:
+     * |y| <= 2^52 and x >= 2^59, so y 2^10 and x / 2^28 keep 31+ bits. */
+    u = (y * 1024) / (x >> 28);
+    u3 = (((u * u) >> 38) * u) >> 38;
+    z += (u - u3 / 3) * ((int64_t)1 << 22);
+    z28 = (int32_t)((z + ((int64_t)1 << 31)) >> 32);
+    /* Keep the result in the half plane of y (rounding could otherwise cross
+     * the x axis by an LSB: a sign flip, or a jump across +-pi). For x < 0
+     * the residual angle z28 has the sign of -y. */
+    if (x_neg) {
+        if (y_neg) {
+            z28 = z28 < 1 ? 1 : z28;          /* (-pi, -pi/2] */
         } else {
-            xi -= dx;
-            yi += dy;
-            z -= cordic_atan_q30[i];
+            z28 = z28 > 0 ? 0 : z28;          /* [pi/2, pi] */
         }
+    } else if (y_neg) {
+        z28 = z28 > 0 ? 0 : z28;
+    } else {
+        z28 = z28 < 0 ? 0 : z28;
     }
-    return fw_wrap_pi_q28(offset + ((z + 2) >> 2));
+    return (int32_t)(offset + z28);
 }
 
 int32_t fw_atan2_q28(int32_t y, int32_t x)
@@ -256,26 +280,51 @@ int32_t fw_acos_q28(int32_t c_q30)
 
 /* ---- roots ------------------------------------------------------------ */
 
+/* 1/sqrt(v) at the middle of [1 + j/4, 1 + (j+1)/4), j = 0..11, Q31 */
+static const uint32_t rsqrt_q31[12] = {
+    2024667000u, 1831380208u, 1684624773u, 1568300315u, 1473161629u, 1393471397u,
+    1325455684u, 1266516759u, 1214800200u, 1168942037u, 1127913670u, 1090922784u
+};
+
 uint32_t fw_sqrt_u64(uint64_t x)
 {
-    uint64_t res = 0;
-    uint64_t bit = (uint64_t)1 << 62;
+    uint64_t m, v, y, r;
+    unsigned bl, k, i;
 
-    while (bit > x) {
-        bit >>= 2;
+    if (x == 0u) {
+        return 0;
     }
-    while (bit != 0u) {
-        if (x >= res + bit) {
-            x -= res + bit;
-            res = (res >> 1) + bit;
-        } else {
-            res >>= 1;
-        }
-        bit >>= 2;
+    if (x > 0xFFFFFFFF00000000u) { /* round(sqrt(x)) = 2^32 */
+        return UINT32_MAX;
     }
-    /* x is now the remainder v - res^2; round up when v > (res + 1/2)^2. */
-    if (x > res) {
-        res++;
+    /* m = x 4^k in [2^60, 2^62) (or x / 4 for x >= 2^62): v = m / 2^60 in [1, 4) */
+    bl = bitlen_u64(x);
+    if (bl <= 62u) {
+        k = (62u - bl) / 2u;
+        m = x << (2u * k);
+    } else {
+        k = 0;
+        m = x >> 2;
     }
-    return res > UINT32_MAX ? UINT32_MAX : (uint32_t)res;
+    v = m >> 30; /* Q30 */
+    /* Newton on y = 1/sqrt(v), multiplications only (no divider on the MCU):
+     * y <- y (3 - v y^2) / 2; 6% -> 5e-3 -> 4e-5 -> 3e-9 -> Q31 rounding */
+    y = rsqrt_q31[(v >> 28) - 4u];
+    for (i = 0; i < 4u; i++) {
+        const uint64_t t = (v * ((y * y) >> 31)) >> 30; /* v y^2, Q31 */
+        y = (y * (((uint64_t)3 << 31) - t)) >> 32;
+    }
+    r = (v * y) >> 31; /* sqrt(v) 2^30 = sqrt(m) */
+    r = bl <= 62u ? r >> k : r << 1;
+    if (r > UINT32_MAX) {
+        r = UINT32_MAX;
+    }
+    /* exact rounding to nearest: r^2 - r < x <= r^2 + r */
+    while (r * r + r < x) {
+        r++;
+    }
+    while (r * r - r >= x) {
+        r--;
+    }
+    return (uint32_t)r;
 }

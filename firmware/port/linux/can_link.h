@@ -11,7 +11,17 @@
  * private network namespace.
  *
  * Own frames are not received back (like SocketCAN without
- * CAN_RAW_RECV_OWN_MSGS).
+ * CAN_RAW_RECV_OWN_MSGS); other processes on the bus do get them.
+ *
+ * Spec errors are reported by fw_link_open with one line naming the input:
+ * IPv6 or non-multicast groups (udp_multicast needs 224.0.0.0/4), bad ports,
+ * bad interface names, unknown prefixes; a kernel without SocketCAN or a
+ * missing interface is reported as such.
+ *
+ * Threads: a link may be used by one sending and one receiving thread at the
+ * same time; two threads must not receive (or send) on one link concurrently.
+ * Ownership: fw_link_open allocates, fw_link_close frees. Nothing here is
+ * async-signal-safe.
  */
 #ifndef FW_CAN_LINK_H
 #define FW_CAN_LINK_H

@@ -15,9 +15,11 @@
  * makes the link behave like SocketCAN without CAN_RAW_RECV_OWN_MSGS.
  *
  * Isolation: unless allow_real_network, open refuses while any non-loopback
- * interface is up (netguard.h), and both the membership and tx are pinned to
- * loopback (IP_MULTICAST_IF 127.0.0.1): defence in depth should an interface
- * come up later. With allow_real_network both follow the routing table, as
+ * interface is up (netguard.h), and the membership and tx are pinned to
+ * loopback, twice over should an interface come up later: tx is bound to
+ * 127.0.0.1 (Linux sends multicast out of the device that owns a bound source
+ * address) and IP_MULTICAST_IF is 127.0.0.1 (tests/port checks that frames
+ * stay off a link that comes up and takes the multicast route). With allow_real_network both follow the routing table, as
  * python-can's do, so the firmware reaches the same python-can processes.
  */
 #include "can_link.h"
@@ -68,7 +70,7 @@ void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_netwo
     inet_ntop(AF_INET, &group, group_str, sizeof group_str);
 
     if (!allow_real_network) {
-        char names[256];
+        char names[96];   /* keeps the whole reason within a 256-byte buffer */
         int n = fw_netguard_list_up(names, sizeof names);
         if (n < 0) {
             snprintf(err, err_len, "refusing udp_multicast: cannot list network "

@@ -106,6 +106,12 @@ static void usage(FILE *to)
           "  --floor Z               workspace floor, m (default -10)\n"
           "  --gains J,P,I,D,ICLAMP  PID gains of joint J (ros_control units)\n"
           "  --effort E0,E1,E2       torque limits, N*m (default 3000 each)\n"
+          "  --d-filter-hz F         derivative low-pass cut-off, 0 off (default 0)\n"
+          "  --d-on-measurement      differentiate the position, not the error\n"
+          "  --masses M0,M1,M2       link masses for gravity compensation, kg (0.5 each)\n"
+          "  --casing-mass M         joint casing mass, kg (0.001)\n"
+          "  --payload M             end-effector mass, kg (0.01)\n"
+          "  --gravity-comp          gravity feed-forward on at start\n"
           "  --max-speed V           joint speed for automatic move times, rad/s (1.5)\n"
           "  --min-move-time S       shortest move, s (0.5)\n"
           "  --reach-tol M           goal reached within this distance, m (0.002)\n"
@@ -126,11 +132,12 @@ int main(int argc, char **argv)
     double gains[3][4] = {{2500, 500, 800, 200}, {6000, 2000, 1000, 200}, {3000, 1000, 800, 200}};
     double floor_z = -10, max_speed = 1.5, min_move = 0.5, reach_tol = 0.002, goal_timeout = 10;
     double rate = 1000, node = 1, settle = 50, trace_div = 2, status_hz = 10, enc_timeout_ms = 20;
-    bool lockstep = false;
+    double d_filter_hz = 0, masses[3] = {0.5, 0.5, 0.5}, casing = 0.001, payload = 0.01;
+    bool lockstep = false, d_on_meas = false, grav_comp = false;
 
     enum { O_CAN = 256, O_ALLOW, O_NODE, O_LOCK, O_RATE, O_LINKS, O_JMIN, O_JMAX, O_FLOOR,
            O_GAINS, O_EFFORT, O_SPEED, O_MINMOVE, O_TOL, O_SETTLE, O_GTO, O_TRACE, O_STATUS,
-           O_ENCTO, O_QUIET, O_HELP };
+           O_ENCTO, O_QUIET, O_HELP, O_DFILT, O_DMEAS, O_MASSES, O_CASING, O_PAYLOAD, O_GRAV };
     static const struct option opts[] = {
         {"can", required_argument, 0, O_CAN}, {"allow-real-network", no_argument, 0, O_ALLOW},
         {"node", required_argument, 0, O_NODE}, {"lockstep", no_argument, 0, O_LOCK},
@@ -144,6 +151,10 @@ int main(int argc, char **argv)
         {"trace-divider", required_argument, 0, O_TRACE},
         {"status-hz", required_argument, 0, O_STATUS},
         {"encoder-timeout-ms", required_argument, 0, O_ENCTO},
+        {"d-filter-hz", required_argument, 0, O_DFILT},
+        {"d-on-measurement", no_argument, 0, O_DMEAS},
+        {"masses", required_argument, 0, O_MASSES}, {"casing-mass", required_argument, 0, O_CASING},
+        {"payload", required_argument, 0, O_PAYLOAD}, {"gravity-comp", no_argument, 0, O_GRAV},
         {"quiet", no_argument, 0, O_QUIET}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
     int o;
     while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
@@ -180,6 +191,12 @@ int main(int argc, char **argv)
         case O_TRACE: trace_div = parse_num(optarg, "--trace-divider"); break;
         case O_STATUS: status_hz = parse_num(optarg, "--status-hz"); break;
         case O_ENCTO: enc_timeout_ms = parse_num(optarg, "--encoder-timeout-ms"); break;
+        case O_DFILT: d_filter_hz = parse_num(optarg, "--d-filter-hz"); break;
+        case O_DMEAS: d_on_meas = true; break;
+        case O_MASSES: parse_list(optarg, masses, 3, "--masses"); break;
+        case O_CASING: casing = parse_num(optarg, "--casing-mass"); break;
+        case O_PAYLOAD: payload = parse_num(optarg, "--payload"); break;
+        case O_GRAV: grav_comp = true; break;
         case O_QUIET: quiet = true; break;
         case O_HELP: case 'h': usage(stdout); return 0;
         default: usage(stderr); return 2;
@@ -197,7 +214,14 @@ int main(int argc, char **argv)
     if (rate < 10 || rate > 20000 || status_hz <= 0 || status_hz > rate || max_speed <= 0) {
         die("%s", "--rate must be 10..20000 Hz, --status-hz 0<N<=rate, --max-speed > 0");
     }
+    if (d_filter_hz < 0 || d_filter_hz > rate / 2 || d_filter_hz != floor(d_filter_hz) ||
+        payload < 0 || payload > 200 || casing < 0 || casing > 100) {
+        die("%s", "--d-filter-hz must be whole Hz below rate/2; --payload 0..200 kg");
+    }
     for (int j = 0; j < 3; j++) {
+        if (masses[j] < 0 || masses[j] > 100) {
+            die("%s", "--masses must be 0..100 kg");
+        }
         if (links[j] < 0 || links[j] > 10 || effort[j] <= 0 || effort[j] > 3276 ||
             jmin[j] > jmax[j] || jmin[j] < -M_PI - 1e-3 || jmax[j] > M_PI + 1e-3) {
             die("%s", "links must be 0..10 m, effort 0..3276 N*m, limits within [-pi, pi]");
@@ -210,17 +234,29 @@ int main(int argc, char **argv)
         cfg.kin.l_m_q24[j] = to_q(links[j], 24, "--links");
         cfg.kin.q_min_rad_q28[j] = to_q(jmin[j], 28, "--joint-min");
         cfg.kin.q_max_rad_q28[j] = to_q(jmax[j], 28, "--joint-max");
-        cfg.pid[j].p_q16 = to_q(gains[j][0], 16, "--gains");
-        cfg.pid[j].i_q16 = to_q(gains[j][1], 16, "--gains");
-        cfg.pid[j].d_q16 = to_q(gains[j][2], 16, "--gains");
-        cfg.pid[j].i_clamp_nm_q16 = to_q(gains[j][3], 16, "--gains");
-        cfg.pid[j].effort_nm_q16 = to_q(effort[j], 16, "--effort");
+        fw_pid_cfg_t *pid = &cfg.params.pid[j];
+        pid->p_q16 = to_q(gains[j][0], 16, "--gains");
+        pid->i_q16 = to_q(gains[j][1], 16, "--gains");
+        pid->d_q16 = to_q(gains[j][2], 16, "--gains");
+        pid->effort_nm_q16 = to_q(effort[j], 16, "--effort");
+        pid->i_clamp_nm_q16 = to_q(fmin(gains[j][3], effort[j]), 16, "--gains");
+        pid->d_on_measurement = d_on_meas;
+        cfg.params.d_filter_hz[j] = (uint32_t)d_filter_hz;
+        cfg.effort_max_nm_q16[j] = pid->effort_nm_q16;
+        cfg.params.grav.m_link_kg_q16[j] = to_q(masses[j], 16, "--masses");
     }
+    cfg.params.grav.g_m_s2_q16 = to_q(9.81, 16, "g");
+    cfg.params.grav.m_casing_kg_q16 = to_q(casing, 16, "--casing-mass");
+    cfg.params.grav.m_ee_kg_q16 = to_q(payload, 16, "--payload");
+    cfg.params.grav_comp = grav_comp;
     cfg.kin.z_min_m_q24 = to_q(floor_z < -127 ? -127 : floor_z, 24, "--floor");
     cfg.rate_hz = to_count(rate, "--rate");
     cfg.node_id = (uint8_t)node;
     cfg.lockstep = lockstep;
-    cfg.max_speed_rad_s_q16 = to_q(max_speed, 16, "--max-speed");
+    cfg.params.max_speed_rad_s_q16 = to_q(max_speed, 16, "--max-speed");
+    for (int j = 0; j < 3; j++) {
+        cfg.params.pid[j].d_alpha_q16 = fw_pid_alpha_q16(cfg.params.d_filter_hz[j], cfg.rate_hz);
+    }
     cfg.min_move_ticks = to_count(min_move * rate, "--min-move-time");
     cfg.reach_tol_m_q24 = to_q(reach_tol, 24, "--reach-tol");
     cfg.settle_ticks = to_count(settle, "--settle-ticks");

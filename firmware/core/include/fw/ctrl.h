@@ -1,10 +1,11 @@
 /*
- * fw/ctrl.h: the joint controller and its CAN protocol, hardware-free.
+ * fw/ctrl.h: the joint controller, its state machine and its CAN protocol,
+ * hardware-free.
  *
  * Owns the firmware's state: the latest encoder reading, the trajectory,
- * three PID loops, the active Cartesian goal and the counters. Frames come in
- * through fw_ctrl_on_frame(); frames to send go out through an outbox the
- * caller drains to its CAN port after every call.
+ * three PID loops, the active goal, the tunable parameters and the counters.
+ * Frames come in through fw_ctrl_on_frame(); frames to send go out through an
+ * outbox the caller drains to its CAN port after every call.
  *
  * Two timing modes (fw_ctrl_cfg_t.lockstep):
  *   real time  the port calls fw_ctrl_tick() at rate_hz on a monotonic timer;
@@ -13,6 +14,15 @@
  *              answered by a TORQUE_SETPOINT carrying the same tick; a repeated
  *              tick is answered again with the same frame (idempotent), so the
  *              plant may resend after a loss. fw_ctrl_tick() only ages timers.
+ *
+ * State machine (FS_STATE): BOOT -(first encoder frame)-> IDLE
+ * -(COMMAND ENABLE)-> ENABLED -(DISABLE)-> IDLE; any -(ESTOP)-> ESTOP;
+ * ENABLED -(detected fault)-> FAULT; FAULT/ESTOP -(CLEAR_FAULT)-> IDLE.
+ * Outside ENABLED the torque is zero and the brake is requested.
+ *
+ * The boot configuration (fw_ctrl_cfg_t) is const; the parameters a host may
+ * tune over CAN (gains, filter, gravity compensation, payload, speed) are a
+ * copy inside the state (fw_ctrl_params_t), changed only between two steps.
  *
  * Counters only grow (they wrap on the wire). Not thread-safe: one caller.
  */
@@ -23,14 +33,15 @@
 #include <stdint.h>
 
 #include "fw/can_frame.h"
+#include "fw/grav.h"
 #include "fw/kin.h"
 #include "fw/pid.h"
 #include "fw/traj.h"
 
 /* States; the numbers go on the wire (FS_STATE in dbc/arm.dbc). */
 typedef enum {
-    FW_STATE_BOOT = 0,    /* no encoder frame seen yet: no torque */
-    FW_STATE_IDLE = 1,
+    FW_STATE_BOOT = 0,    /* no encoder frame seen yet */
+    FW_STATE_IDLE = 1,    /* zero torque, brake */
     FW_STATE_ENABLED = 2, /* tracking the set point */
     FW_STATE_FAULT = 3,   /* latched: zero torque, brake */
     FW_STATE_ESTOP = 4    /* zero torque, brake */
@@ -49,14 +60,42 @@ typedef enum {
 } fw_goal_status_t;
 #define FW_REASON_WRONG_STATE 6u
 #define FW_REASON_TIMEOUT     7u
+/* JOINT_TARGET frames are answered with GOAL_STATUS ids 224 + JT_SEQ. */
+#define FW_JOINT_TARGET_ID_BASE 224u
+
+/* Tunable parameters (PS_PARAM); numbers go on the wire. */
+typedef enum {
+    FW_PARAM_P = 0, FW_PARAM_I = 1, FW_PARAM_D = 2, FW_PARAM_I_CLAMP = 3,
+    FW_PARAM_EFFORT_LIMIT = 4, FW_PARAM_D_FILTER_HZ = 5, FW_PARAM_D_ON_MEASUREMENT = 6,
+    FW_PARAM_GRAVITY_COMP = 7, FW_PARAM_PAYLOAD_KG = 8, FW_PARAM_MAX_SPEED = 9,
+    FW_PARAM_COUNT = 10
+} fw_param_t;
+
+typedef enum {
+    FW_PARAM_OK = 0, FW_PARAM_OUT_OF_RANGE = 1, FW_PARAM_UNKNOWN = 2,
+    FW_PARAM_BAD_JOINT = 3, FW_PARAM_WRONG_STATE = 4
+} fw_param_result_t;
+
+typedef enum { FW_CMD_ENABLE = 1, FW_CMD_DISABLE = 2, FW_CMD_CLEAR_FAULT = 3 } fw_cmd_t;
+
+/* The largest gain a host may set (N*m/rad, N*m/(rad*s), N*m*s/rad). */
+#define FW_GAIN_MAX_Q16 ((int32_t)30000 << 16)
+
+typedef struct {
+    fw_pid_cfg_t  pid[3];
+    uint32_t      d_filter_hz[3];   /* 0: no filter (as reported back) */
+    fw_grav_cfg_t grav;
+    bool          grav_comp;
+    int32_t       max_speed_rad_s_q16;
+} fw_ctrl_params_t;
 
 typedef struct {
     fw_kin_cfg_t kin;
-    fw_pid_cfg_t pid[3];
+    fw_ctrl_params_t params;        /* initial values of the tunables */
+    int32_t  effort_max_nm_q16[3];  /* hard ceiling for EFFORT_LIMIT */
     uint32_t rate_hz;               /* control rate, e.g. 1000 */
     uint8_t  node_id;               /* 0..15, low bits of every arbitration id */
     bool     lockstep;
-    int32_t  max_speed_rad_s_q16;   /* joint speed limit for auto move time */
     uint32_t min_move_ticks;
     int32_t  reach_tol_m_q24;       /* goal reached inside this distance... */
     uint32_t settle_ticks;          /* ...for this many consecutive ticks */
@@ -77,6 +116,7 @@ typedef struct {
     fw_state_t state;
     fw_fault_t fault;
     fw_ctrl_counters_t cnt;
+    fw_ctrl_params_t prm;
     /* feedback */
     bool     have_encoder;
     uint8_t  enc_tick;
@@ -84,7 +124,10 @@ typedef struct {
     uint32_t ticks_since_encoder;
     /* control */
     int32_t  q_sp_rad_q28[3];
-    fw_traj_t traj;
+    fw_traj_t traj;             /* joint move, or the path parameter of a line */
+    bool     line;              /* Cartesian line: traj.q_*[0] is s in Q28 */
+    int32_t  line_from_m_q24[3];
+    fw_kin_branch_t line_branch;
     fw_pid_state_t pid[3];
     int32_t  tau_nm_q16[3];
     uint32_t steps;             /* control steps run */
@@ -118,5 +161,13 @@ void fw_ctrl_on_frame(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
 
 /* One timer tick (rate_hz). Runs a control step in real time mode. */
 void fw_ctrl_tick(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out);
+
+/* Sets one tunable parameter (value unsigned Q16, as PS_VALUE) and returns
+ * the result; *active_q16 receives the value now in force. Also what a
+ * PARAM_SET frame does. */
+fw_param_result_t fw_ctrl_set_param(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, uint8_t joint,
+                                    uint8_t param, uint32_t value_q16, uint32_t *active_q16);
+fw_param_result_t fw_ctrl_get_param(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *c, uint8_t joint,
+                                    uint8_t param, uint32_t *value_q16);
 
 #endif /* FW_CTRL_H */

@@ -14,27 +14,36 @@
  * Products are formed in int64 and rounded to nearest when shifted back.
  * Signed right shifts are arithmetic (gcc/clang/arm-none-eabi-gcc define them so).
  *
- * Method choice (measured by tests/core/test_kin.py::test_fixed_math_error and
- * bench/bench_kin.py on the x86-64 build machine; Cortex-M4 cycle estimates
- * from the instruction counts, single-cycle SMULL/UMULL, no divider for 64 bit):
- *   sin/cos: octant reduction in Q56 (pi/2 to 2^-57) + Taylor polynomials to
- *     x^11 (sin) and x^12 (cos) in Q31 Horner on |x| <= pi/4.
- *     Error: max 2.8e-9 (3 LSB Q30) over the full int32 Q28 input range.
- *     Cost: ~12 64-bit multiplies, ~6 ns on x86-64 for the pair (~60 cycles M4).
- *     Rejected: CORDIC rotation (30 iterations, ~3x slower, same error);
- *     256-entry table + linear interpolation (2 KiB const, error 1e-5:
- *     too coarse for the 0.02 mm FK budget without a quadratic term).
- *   atan2: CORDIC vectoring, 30 iterations in int32 after normalising the
- *     inputs to 29 bits (any int64 y, x with a common scale).
- *     Error: max 3.5e-8 rad measured (truncation of the shifts), typically 5e-9.
- *     Cost: ~35 ns on x86-64 (~150 cycles M4), no division, no multiply.
- *     Rejected: min/max ratio + minimax polynomial: needs one 64-bit division
- *     (a libcall of ~100+ cycles on M4) and similar cost on x86.
+ * Method choice, by measured error and cost. Error: tests/core/test_kin.py::
+ * test_fixed_math_error (100k random inputs each, against numpy doubles; the
+ * worst cases go to build/kin_accuracy.json). Cost: bench/bench_kin.c
+ * (`make bench-kin`) on the x86-64 build machine (Xeon, gcc 12 -O2), libm
+ * double for comparison; Cortex-M4 notes from the instruction mix
+ * (single-cycle 32x32->64 multiply, no 64-bit divider: __aeabi_ldivmod).
+ *   sin/cos: quadrant reduction in Q56 (pi/2 to 2^-57) + Taylor polynomials to
+ *     x^11 (sin) and x^12 (cos) by Horner in Q31 on |x| <= pi/4.
+ *     Error max 1.1e-9 (~1 LSB Q30) over the whole int32 Q28 input range.
+ *     Cost 8.0 ns for the pair (libm sin + cos: 8.6 ns); 13 multiplies, no
+ *     table, no division. Not chosen: CORDIC rotation (30 dependent steps,
+ *     several times slower for the same error); a 256-entry table with
+ *     linear interpolation (1 KiB of const, error ~2e-5: too coarse for
+ *     the FK budget without a second-order term).
+ *   atan2: hybrid CORDIC: 10 vectoring steps in int64 after normalising the
+ *     inputs to 60 bits, then atan(u) = u - u^3/3 of the residual u = y/x
+ *     (|u| < 2^-9, one 64-bit division). Error max 3.6e-9 rad. Cost 31 ns
+ *     (libm: 11 ns). Measured first and replaced: pure 30-step CORDIC in
+ *     int32, error 2.2e-8 rad and 116 ns (data-dependent branches
+ *     mispredict; on an M4 without branch prediction it costs ~150 cycles,
+ *     no division: the better choice there if the divider libcall matters).
  *   acos: atan2(sqrt((1 - c)(1 + c)), c); the product (1 - c)(1 + c) is exact
- *     in Q60, so there is no loss of accuracy near c = +-1 beyond the
- *     conditioning of acos itself. Error: max 4e-8 rad. Argument clamped to [-1, 1].
- *   sqrt: digit-by-digit integer square root of a uint64, rounded to nearest
- *     (exact: error <= 0.5 LSB of the result). 32 iterations, ~25 ns x86-64.
+ *     in Q60, so nothing is lost near c = +-1 beyond acos' own conditioning.
+ *     Error max 4.0e-9 rad; argument clamped to [-1, 1].
+ *   sqrt: Newton iteration on 1/sqrt with a 12-entry seed table (multiplies
+ *     only), then an exact correction: the result is round(sqrt(x)) exactly
+ *     (checked against math.isqrt). Cost 10 ns. Measured first and replaced:
+ *     digit-by-digit (32 steps, exact too), 91 ns.
+ * The kinematics use these in int64 where it matters (fw_atan2_i64_q28, Q48
+ * squared lengths): see kin.c.
  */
 #ifndef FW_FIXED_H
 #define FW_FIXED_H

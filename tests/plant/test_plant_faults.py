@@ -1,0 +1,179 @@
+"""Fault injection (sim_bridge.faults): frame faults on an in-process bus, plant
+faults through the bridge on the isolated udp_multicast bus."""
+
+from __future__ import annotations
+
+import time
+import uuid
+
+import can
+import numpy as np
+import pytest
+
+from plant_fakes import NODE, TAU, FakeFirmware
+from sim_bridge.bridge import run_bridge
+from sim_bridge.faults import FaultCounters, FaultSpec, FaultyBus
+from sim_bridge.plant import Plant
+
+
+@pytest.fixture
+def vpair():
+    """Two ends of python-can's in-process virtual bus (no network at all)."""
+    ch = f"plant-faults-{uuid.uuid4().hex}"
+    a, b = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
+    yield a, b
+    a.shutdown()
+    b.shutdown()
+
+
+def frame(i: int) -> can.Message:
+    return can.Message(arbitration_id=0x11, data=i.to_bytes(4, "little") + bytes(4), is_extended_id=False)
+
+
+def drain(bus, timeout=0.05):
+    out = []
+    while (m := bus.recv(timeout)) is not None:
+        out.append(m)
+    return out
+
+
+def test_drop_and_duplicate_rates(vpair):
+    a, b = vpair
+    c = FaultCounters()
+    fb = FaultyBus(a, FaultSpec(drop=0.3, duplicate=0.2, seed=7), c)
+    n = 2000
+    for i in range(n):
+        fb.send(frame(i))
+    got = drain(b)
+    # 3-sigma bounds of the binomials; the counters must match what arrived exactly.
+    assert abs(c.dropped - 0.3 * n) < 3 * (n * 0.3 * 0.7) ** 0.5
+    assert abs(c.duplicated - 0.2 * (n - c.dropped)) < 3 * (n * 0.2 * 0.8) ** 0.5
+    assert len(got) == n - c.dropped + c.duplicated
+
+
+def test_corrupt_flips_exactly_one_bit(vpair):
+    a, b = vpair
+    c = FaultCounters()
+    fb = FaultyBus(a, FaultSpec(corrupt=1.0, seed=3), c)
+    for i in range(200):
+        fb.send(frame(i))
+    got = drain(b)
+    assert len(got) == 200 == c.corrupted
+    for i, m in enumerate(got):
+        diff = int.from_bytes(bytes(m.data), "little") ^ int.from_bytes(bytes(frame(i).data), "little")
+        assert bin(diff).count("1") == 1
+
+
+def test_delay_reorders(vpair):
+    a, b = vpair
+    c = FaultCounters()
+    fb = FaultyBus(a, FaultSpec(delay=1.0, delay_s=0.05), c)
+    fb.send(frame(1))                 # held back 50 ms
+    fb.spec = FaultSpec()             # the next one goes straight through
+    fb.send(frame(2))
+    assert [bytes(m.data)[0] for m in drain(b, 0.01)] == [2]
+    assert b.recv(0.01) is None
+    time.sleep(0.05)
+    fb.recv(timeout=0.0)              # any bus call flushes what is due
+    assert [bytes(m.data)[0] for m in drain(b, 0.01)] == [1]
+    assert c.delayed == 1
+
+
+def test_rx_drop(vpair):
+    a, b = vpair
+    c = FaultCounters()
+    fb = FaultyBus(b, FaultSpec(rx_drop=0.5, seed=1), c)
+    for i in range(400):
+        a.send(frame(i))
+    got = drain(fb, 0.02)
+    assert len(got) + c.rx_dropped == 400 and 140 < c.rx_dropped < 260
+
+
+def test_bad_specs_rejected():
+    for kw in ({"drop": 1.5}, {"stall": [(3, 0.0, 1.0)]}, {"freeze_encoder": [(0.5, 0.2)]},
+               {"restart": [(0.0, 0.1)]}):
+        with pytest.raises(ValueError):
+            FaultSpec(**kw)
+
+
+def reference(robot_cfg, ticks, tau=TAU):
+    with Plant(robot_cfg) as pl:
+        for _ in range(ticks):
+            pl.step(tau)
+        return pl.joint_positions()
+
+
+def test_lockstep_with_dropped_encoder_frames_is_still_exact(robot_cfg, bus_factory):
+    """Lost encoder frames cost resends, never a wrong or repeated step."""
+    fw_bus, plant_bus = bus_factory(), bus_factory()
+    n = 200
+    with Plant(robot_cfg) as plant, FakeFirmware(fw_bus):
+        stats = run_bridge(plant_bus, plant, node=NODE, lockstep=True, duration_s=n * 1e-3,
+                           resend_timeout_s=0.01, faults=FaultSpec(drop=0.1, seed=5))
+        q = plant.joint_positions()
+    f = stats.extra["faults"]
+    assert stats.ticks == n and f["dropped"] > 10
+    # every dropped encoder frame was resent (EE frames may be dropped too: not resent)
+    assert stats.resends >= f["dropped"] - n // 10 - 5
+    np.testing.assert_array_equal(q, reference(robot_cfg, n))
+
+
+def test_freeze_encoder_and_stall(robot_cfg, bus_factory):
+    def zero(fw, tick, n):
+        return [(tick, [0.0, 0.0, 0.0], 0, NODE)]
+
+    fw_bus, plant_bus = bus_factory(), bus_factory()
+    spec = FaultSpec(freeze_encoder=[(0.05, 0.10)], stall=[(1, 0.15, 0.25)])
+    seen = []
+    with Plant(robot_cfg, home=[0.0, 0.0, 0.0]) as plant, FakeFirmware(fw_bus, zero) as fw:
+        stats = run_bridge(plant_bus, plant, node=NODE, lockstep=True, duration_s=0.3, faults=spec,
+                           on_tick=lambda pl, st: seen.append(pl.joint_positions()[1]))
+    q1_wire = [q[1] for _, q in fw.encoders]
+    # encoder frame i carries the state after i ticks: frozen for ticks 50..99
+    frozen = q1_wire[50:100]
+    assert len(set(frozen)) == 1 and q1_wire[100] < frozen[0] - 1e-3
+    assert q1_wire[49] != q1_wire[101]
+    # the physics did not freeze meanwhile
+    assert seen[99] < seen[49] - 1e-3
+    # joint 1 blocked for ticks 150..249 (steps 151..250), falling before and after
+    assert abs(seen[249] - seen[150]) < 1e-4
+    assert seen[149] < seen[100] - 1e-3 and seen[-1] < seen[250] - 1e-4
+    assert stats.extra["faults"]["frozen_frames"] == 50
+    assert stats.extra["faults"]["stall_ticks"] == 100
+
+
+def test_restart_goes_silent_and_comes_back_at_home(robot_cfg, bus_factory):
+    fw_bus, plant_bus = bus_factory(), bus_factory()
+    home = robot_cfg["home"]["q_rad"]
+    with Plant(robot_cfg) as plant, FakeFirmware(fw_bus) as fw:
+        t0 = time.monotonic()
+        stats = run_bridge(plant_bus, plant, node=NODE, lockstep=True, duration_s=0.2,
+                           faults=FaultSpec(restart=[(0.1, 0.2)]))
+        wall = time.monotonic() - t0
+    assert stats.ticks == 200 and stats.extra["faults"]["restarts"] == 1
+    assert wall >= 0.2
+    ticks = [t for t, _ in fw.encoders]
+    assert ticks[:101] == list(range(101))
+    # after the restart: tick 0 again, at home, then counting on
+    assert ticks[101] == 0 and ticks[102:105] == [1, 2, 3]
+    np.testing.assert_allclose(fw.encoders[101][1], home, atol=2 ** -16)
+    assert not np.allclose(fw.encoders[100][1], home, atol=1e-3)
+
+
+def test_stop_encoder_in_real_time(robot_cfg, bus_factory):
+    fw_bus, plant_bus = bus_factory(), bus_factory()
+    stamps = []
+
+    def policy(fw, tick, n):
+        stamps.append(time.monotonic())
+        return [(tick, TAU, 0, NODE)]
+
+    with Plant(robot_cfg) as plant, FakeFirmware(fw_bus, policy):
+        stats = run_bridge(plant_bus, plant, node=NODE, lockstep=False, duration_s=0.3,
+                           faults=FaultSpec(stop_encoder=[(0.1, 0.15)]))
+    gaps = np.diff(stamps)
+    assert stats.extra["faults"]["stopped_frames"] == 50
+    assert 0.045 < gaps.max() < 0.09          # one 50 ms hole, nothing else near it
+    assert np.sort(gaps)[-2] < 0.02
+    with pytest.raises(ValueError, match="real-time"):
+        run_bridge(plant_bus, plant, lockstep=True, faults=FaultSpec(stop_encoder=[(0.1, 0.15)]))
