@@ -97,9 +97,26 @@ def open_bus(interface: str | None = None, channel: str | None = None,
         kwargs.setdefault("hop_limit", 1)
         kwargs.setdefault("fd", False)
     try:
-        return can.Bus(interface=interface, channel=channel, **kwargs)
+        bus = can.Bus(interface=interface, channel=channel, **kwargs)
     except (can.CanError, OSError) as e:
         raise ArmhilError(f"cannot open {interface} bus on {channel}: {e}") from None
+    if interface == "udp_multicast":
+        enlarge_rx_buffer(bus)
+    return bus
+
+
+def enlarge_rx_buffer(bus: can.BusABC, size: int = 8 << 20):
+    """A Python reader of a lockstep bus (tens of thousands of frames a
+    second) falls behind for moments; a big socket buffer keeps it from losing
+    frames meanwhile. python-can does not expose its udp_multicast socket,
+    hence the attribute walk; without it nothing happens."""
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    if sock is None:
+        return
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, 33, size)  # SO_RCVBUFFORCE (needs CAP_NET_ADMIN)
+    except OSError:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
 
 
 def link_spec(interface: str, channel: str) -> str:

@@ -192,11 +192,15 @@ def param_value_q16(name: str, value: float) -> int:
     return round(value * 65536)
 
 
-def _param_exchange(bus, node, msg, joint, param, seq, timeout_s):
-    bus.send(msg)
-    a = _await(bus, node, "PARAM_ACK",
-               lambda s: int(s["PA_SEQ"]) == seq and int(s["PA_PARAM"]) == param
-               and int(s["PA_JOINT"]) == joint & 15, timeout_s)
+def _param_exchange(bus, node, msg, joint, param, seq, timeout_s, tries=3):
+    """PARAM_SET/GET are idempotent, so a lost answer is simply asked again."""
+    for _ in range(tries):
+        bus.send(msg)
+        a = _await(bus, node, "PARAM_ACK",
+                   lambda s: int(s["PA_SEQ"]) == seq and int(s["PA_PARAM"]) == param
+                   and int(s["PA_JOINT"]) == joint & 15, timeout_s / tries)
+        if a is not None:
+            break
     if a is None:
         raise ArmhilError(f"no PARAM_ACK from node {node} within {timeout_s:g} s")
     return {"result": PARAM_RESULTS.get(int(a["PA_RESULT"]), str(a["PA_RESULT"])),

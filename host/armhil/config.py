@@ -34,6 +34,10 @@ def bus(path: str | Path | None = None) -> dict[str, Any]:
     return load_toml(path or CONFIG_DIR / "bus.toml")
 
 
+def control(path: str | Path | None = None) -> dict[str, Any]:
+    return load_toml(path or CONFIG_DIR / "control.toml")
+
+
 def gains(preset: str) -> dict[str, list[float]]:
     """A gain preset by name (configs/gains/NAME.toml) or by path."""
     p = Path(preset)

@@ -17,7 +17,6 @@ import json
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -26,7 +25,7 @@ from pathlib import Path
 import can
 
 from . import ROOT, ArmhilError, config
-from .bus import link_spec, open_bus, resolve
+from .bus import enlarge_rx_buffer, link_spec, open_bus, resolve
 from .client import GoalWaiter, goal_frame, read_status, send_command
 from .geometry import expected_reachable
 from .protocol import decode
@@ -56,12 +55,17 @@ def firmware_cmd(interface: str, channel: str, node: int, lockstep: bool, gains:
     for j in range(3):
         cmd += ["--gains", f"{j},{gains['p'][j]},{gains['i'][j]},{gains['d'][j]},{gains['i_clamp'][j]}"]
     mass = robot_cfg["mass"]
+    control = config.control()
+
+    def opt(key, default):  # the preset overrides configs/control.toml
+        return gains.get(key, control.get(key, default))
+
     cmd += ["--masses", csv3(mass["link_mass_kg"]), "--casing-mass", repr(float(mass["casing_mass_kg"])),
             "--payload", repr(float(mass["ee_mass_kg"] if payload is None else payload)),
-            "--d-filter-hz", str(int(gains.get("d_filter_hz", 0)))]
-    if gains.get("d_on_measurement", False):
+            "--d-filter-hz", str(int(opt("d_filter_hz", 0)))]
+    if opt("d_on_measurement", False):
         cmd.append("--d-on-measurement")
-    if gains.get("gravity_comp", False):
+    if opt("gravity_comp", True):
         cmd.append("--gravity-comp")
     if lockstep:
         cmd.append("--lockstep")
@@ -90,19 +94,6 @@ def _die_with_parent():
         libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except OSError:
         pass
-
-
-def enlarge_rx_buffer(bus: can.BusABC, size: int = 8 << 20):
-    """A Python host reading a lockstep bus can fall behind for a moment;
-    a big socket buffer keeps it from losing frames meanwhile. python-can does
-    not expose its udp_multicast socket, hence the attribute walk."""
-    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
-    if sock is None:
-        return
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, 33, size)  # SO_RCVBUFFORCE (needs CAP_NET_ADMIN)
-    except OSError:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
 
 
 class Stack:
@@ -262,7 +253,8 @@ def cmd_demo(args) -> int:
               flush=True)
         stack.start(bus)
         for k, xyz in enumerate(goals):
-            row = run_goal(bus, stack.node, xyz, (k + 1) & 0xFF, recorder, args.goal_timeout, stack)
+            row = run_goal(bus, stack.node, xyz, (k + 1) & 0xFF, recorder, args.goal_timeout, stack,
+                           dwell_ticks=int(round(args.dwell * 1000)))
             row["expected"] = "reachable" if expected_reachable(robot, xyz) else "unreachable"
             rows.append(row)
             extra = (f"error {row['error_mm']:.3f} mm, {row['time_s']:.3f} s" if row["error_mm"] is not None
@@ -340,6 +332,9 @@ def main(argv=None) -> int:
             s.add_argument("--summary", default=str(ROOT / "build" / "demo_summary.json"))
             s.add_argument("--goal-timeout", type=float, default=120.0,
                            help="wall-clock seconds per goal before giving up")
+            s.add_argument("--dwell", type=float, default=0.5,
+                           help="simulated seconds to hold a reached goal before measuring "
+                                "its final error (default 0.5)")
     args = p.parse_args(argv)
     try:
         return cmd_demo(args) if args.cmd == "demo" else cmd_run(args)

@@ -33,3 +33,65 @@ def test_check_catches_a_double_comparison(tmp_path):
     r = subprocess.run([str(SCRIPT)], cwd=ROOT, capture_output=True, text=True, env=env)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "__gedf2" in r.stdout and "__aeabi_dcmpge" in r.stdout
+
+
+needs_qemu = pytest.mark.skipif(shutil.which("qemu-arm") is None or shutil.which("arm-none-eabi-gcc") is None,
+                                reason="qemu-arm (qemu-user) and arm-none-eabi-gcc are needed to run "
+                                       "the Cortex-M4 build of the kinematics")
+
+
+def _lcg(state, lo, span):
+    state[0] = (state[0] * 1664525 + 1013904223) & 0xFFFFFFFF
+    return lo + state[0] % span
+
+
+@needs_qemu
+def test_arm_build_is_bit_identical(tmp_path, fwcore_lib):
+    """The core compiled for Cortex-M4 (Thumb-2, soft float ABI) and run under
+    qemu-arm gives bit-identical FK, Jacobian and IK to the x86-64 build."""
+    import ctypes as C
+
+    from armhil import fwcore
+
+    exe = tmp_path / "arm_kin_check"
+    cc = subprocess.run(
+        ["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-std=c11", "-O2",
+         "-ffreestanding", "-nostdlib", "-static", "-Wall", "-Wextra", "-Werror",
+         "-Ifirmware/core/include", "-o", str(exe), "tests/core/arm_kin_check.c",
+         "firmware/core/src/fixed.c", "firmware/core/src/kin.c", "-lgcc"],
+        cwd=ROOT, capture_output=True, text=True)
+    assert cc.returncode == 0, cc.stderr
+    run = subprocess.run(["qemu-arm", str(exe)], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    lines = run.stdout.splitlines()
+    assert len(lines) == 500
+
+    lib = fwcore_lib
+    cfg = fwcore._Cfg()
+    for j in range(3):
+        cfg.l_m_q24[j] = 1 << 24
+        cfg.q_min_rad_q28[j] = -843287672
+        cfg.q_max_rad_q28[j] = 843287672
+    cfg.z_min_m_q24 = -10 << 24
+    PI, ONE = 843314857, 1 << 24
+    st = [12345]
+    kinds = set()
+    for line in lines:
+        q = (C.c_int32 * 3)()
+        t = (C.c_int32 * 3)()
+        for j in range(3):
+            q[j] = _lcg(st, -PI, 2 * PI)
+            t[j] = _lcg(st, -2 * ONE, 4 * ONE)
+        t[2] += ONE
+        p = (C.c_int32 * 3)()
+        J = ((C.c_int32 * 3) * 3)()
+        s = fwcore._Solutions()
+        lib.fw_kin_fk(C.byref(cfg), q, p)
+        lib.fw_kin_jacobian(C.byref(cfg), q, J)
+        r = lib.fw_kin_ik(C.byref(cfg), t, 0, C.byref(s))
+        want = [r, *p, *[J[i][k] for i in range(3) for k in range(3)]]
+        for i in range(4):
+            want += [*s.q_rad_q28[i], int(s.within_limits[i])]
+        assert [int(v) for v in line.split()] == want
+        kinds.add(r)
+    assert {0, 1} <= kinds  # both reachable and unreachable targets were compared

@@ -8,7 +8,7 @@ import traceback
 from .. import ArmhilError, __version__
 from .common import Parser
 
-SUBCOMMANDS = ("goal", "status", "kin")
+SUBCOMMANDS = ("goal", "status", "state", "gains", "step", "kin", "busload")
 
 
 def build_parser() -> Parser:
@@ -19,13 +19,7 @@ def build_parser() -> Parser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
-        try:
-            mod = importlib.import_module(f"armhil.cli.{name}")
-        except ModuleNotFoundError as e:
-            if e.name != f"armhil.cli.{name}":
-                raise
-            continue
-        mod.add_subparser(sub)
+        importlib.import_module(f"armhil.cli.{name}").add_subparser(sub)
     return parser
 
 
@@ -41,7 +35,7 @@ def main(argv=None) -> int:
         if args.debug:
             traceback.print_exc()
         print(f"armctl {args.command}: error: {e}", file=sys.stderr)
-        return 2
+        return e.exit_code
     except KeyboardInterrupt:
         return 130
 

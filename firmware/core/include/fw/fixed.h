@@ -30,11 +30,12 @@
  *     the FK budget without a second-order term).
  *   atan2: hybrid CORDIC: 10 vectoring steps in int64 after normalising the
  *     inputs to 60 bits, then atan(u) = u - u^3/3 of the residual u = y/x
- *     (|u| < 2^-9, one 64-bit division). Error max 3.6e-9 rad. Cost 31 ns
- *     (libm: 11 ns). Measured first and replaced: pure 30-step CORDIC in
- *     int32, error 2.2e-8 rad and 116 ns (data-dependent branches
- *     mispredict; on an M4 without branch prediction it costs ~150 cycles,
- *     no division: the better choice there if the divider libcall matters).
+ *     (|u| < 2^-9, one 64-bit division); the steps are branch-free.
+ *     Error max 3.6e-9 rad. Cost 27 ns (libm: 11 ns; with if/else steps
+ *     31 ns). Measured first and replaced: pure 30-step CORDIC in int32,
+ *     error 2.2e-8 rad and 116 ns (its data-dependent branches mispredict;
+ *     on an M4 without a 64-bit divider it is ~150 cycles with no libcall,
+ *     the alternative to re-measure there).
  *   acos: atan2(sqrt((1 - c)(1 + c)), c); the product (1 - c)(1 + c) is exact
  *     in Q60, so nothing is lost near c = +-1 beyond acos' own conditioning.
  *     Error max 4.0e-9 rad; argument clamped to [-1, 1].

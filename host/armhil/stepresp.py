@@ -1,0 +1,109 @@
+"""A joint step through the firmware, traced and measured.
+
+The host asks the firmware for a set-point step on one joint (JOINT_TARGET,
+mode STEP), records the firmware's set point (SETPOINT_TRACE) and the plant's
+measured position (ENCODER_FEEDBACK) on the simulated time base, and computes
+the step-response metrics of armhil.metrics.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import can
+import numpy as np
+
+from . import ArmhilError
+from .client import joint_target_frame, reason_name
+from .metrics import StepMetrics, step_metrics
+from .protocol import decode
+from .trace import DT_S, TickClock
+
+JT_ID_BASE = 224
+
+
+@dataclass
+class StepResult:
+    joint: int
+    amplitude: float
+    metrics: StepMetrics
+    t: np.ndarray = field(repr=False)
+    set_point: np.ndarray = field(repr=False)
+    measured: np.ndarray = field(repr=False)
+    torque: np.ndarray = field(repr=False)
+
+    def as_dict(self) -> dict:
+        return {"joint": self.joint, "amplitude": self.amplitude, **self.metrics.as_dict(),
+                "peak_torque_nm": float(np.max(np.abs(self.torque))) if self.torque.size else None}
+
+
+def current_set_point(bus: can.BusABC, node: int, timeout_s: float = 5.0) -> list[float]:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        rx = bus.recv(timeout=0.2)
+        d = decode(rx, node) if rx is not None else None
+        if d and d[0] == "SETPOINT_TRACE":
+            return [d[1][f"SP_Q{j}"] for j in range(3)]
+    raise ArmhilError(f"no SETPOINT_TRACE from node {node} within {timeout_s:g} s "
+                      "(is the firmware enabled and tracing?)")
+
+
+def run_step(bus: can.BusABC, node: int, joint: int, amplitude: float, duration_s: float = 3.0,
+             seq: int = 0, wall_timeout_s: float = 120.0, on_sample=None) -> StepResult:
+    """Step joint by amplitude (rad) from its current set point; measure for duration_s
+    of simulated time. on_sample(name, signals) sees every frame (e.g. a Recorder)."""
+    if joint not in (0, 1, 2):
+        raise ArmhilError(f"joint must be 0, 1 or 2, got {joint}")
+    if not 0 < abs(amplitude) <= 2.0:
+        raise ArmhilError(f"step amplitude must be 0 < |a| <= 2 rad, got {amplitude}")
+    q0 = current_set_point(bus, node)
+    target = list(q0)
+    target[joint] += amplitude
+    seq &= 31
+    bus.send(joint_target_frame(node, target, "step", seq))
+    clock = TickClock()
+    t, sp, meas, tau = [], [], [], []
+    t_step = None
+    last_meas = None
+    end_step = None
+    deadline = time.monotonic() + wall_timeout_s
+    while time.monotonic() < deadline:
+        rx = bus.recv(timeout=0.5)
+        if rx is None:
+            continue
+        d = decode(rx, node)
+        if d is None:
+            continue
+        name, sig = d
+        if on_sample:
+            on_sample(name, sig)
+        if name == "GOAL_STATUS" and int(sig["GS_GOAL_ID"]) == JT_ID_BASE + seq \
+                and int(sig["GS_STATUS"]) == 2:
+            raise ArmhilError(f"step rejected: {reason_name(int(sig['GS_REASON']))}")
+        if name == "ENCODER_FEEDBACK":
+            step_no = clock.on_encoder(int(sig["ENC_TICK"]))
+            last_meas = sig[f"ENC_Q{joint}"]
+            if end_step is not None and step_no >= end_step:
+                break
+        elif name == "TORQUE_SETPOINT" and t_step is not None:
+            tau.append(sig[f"TQ_TAU{joint}"])
+        elif name == "SETPOINT_TRACE" and last_meas is not None:
+            step_no = clock.place(int(sig["SP_TICK"]))
+            v = sig[f"SP_Q{joint}"]
+            if t_step is None and abs(v - target[joint]) < 1e-4:
+                t_step = step_no * DT_S
+                end_step = step_no + int(round(duration_s / DT_S))
+            if t_step is not None:
+                t.append(step_no * DT_S)
+                sp.append(v)
+                meas.append(last_meas)
+    else:
+        raise ArmhilError(f"step not traced within {wall_timeout_s:g} s of wall time")
+    if t_step is None or len(t) < 10:
+        raise ArmhilError("the firmware never traced the stepped set point")
+    # the sample at the step itself belongs to the old position: use it as y_start
+    tt = np.asarray(t)
+    m = step_metrics(tt, np.asarray(meas), t_step, q0[joint], target[joint])
+    return StepResult(joint, amplitude, m, tt - t_step, np.asarray(sp), np.asarray(meas),
+                      np.asarray(tau))
