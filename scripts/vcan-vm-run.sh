@@ -101,7 +101,7 @@ rc=$?
 after=$(vcan_packets)
 sed 's/^/  | /' "$BUILD/vcan-demo.log"
 for f in .run/firmware.log .run/plant.log; do
-    [ -f "$f" ] && sed "s|^|  | $(basename "$f"): |" "$f"
+    [ -f "$f" ] && sed "s#^#  | $(basename "$f"): #" "$f"
 done
 say "vcan0 packets rx/tx before the demo: $before, after: $after"
 problems=()

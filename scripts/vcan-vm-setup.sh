@@ -10,16 +10,25 @@ BIN=${BIN:-.venv/bin}
 VIRTME_NG_VERSION=1.42
 die() { echo "vcan-vm-setup: $*" >&2; exit 1; }
 
+# The newest kernel in /boot that has the vcan module, if any.
+vcan_kernel() {
+    for k in $(ls /boot/vmlinuz-* 2>/dev/null | sort -V); do
+        v=${k#/boot/vmlinuz-}
+        [ -n "$(find "/lib/modules/$v" -name 'vcan.ko*' 2>/dev/null | head -n 1)" ] && echo "$k"
+    done | tail -n 1
+}
+installed() { dpkg-query -W -f '${Status}' "$1" 2>/dev/null | grep -q 'ok installed'; }
+
 missing=
 command -v qemu-system-x86_64 >/dev/null 2>&1 || missing="$missing qemu-system-x86"
-ls /boot/vmlinuz-* >/dev/null 2>&1 || missing="$missing linux-image-amd64"
-[ -x /bin/busybox ] || [ -x /usr/bin/busybox ] || missing="$missing busybox-static"
+[ -n "$(vcan_kernel)" ] || missing="$missing linux-image-amd64"
+installed busybox-static || missing="$missing busybox-static"   # virtme-ng's initramfs
 if [ -n "$missing" ]; then
     [ "$(id -u)" = 0 ] || die "missing Debian packages:$missing (run as root, or: sudo apt-get install --no-install-recommends$missing)"
     command -v apt-get >/dev/null 2>&1 || die "missing:$missing, and no apt-get to install them"
     echo "vcan-vm-setup: installing$missing" >&2
     export DEBIAN_FRONTEND=noninteractive
-    apt-get update -qq
+    apt-get update -qq >&2
     # shellcheck disable=SC2086
     apt-get install -y -qq --no-install-recommends $missing >&2
 fi
@@ -31,11 +40,6 @@ if [ "$("$BIN/python" -c 'import importlib.metadata as m; print(m.version("virtm
 fi
 [ -x "$BIN/vng" ] || die "$BIN/vng missing after installing virtme-ng"
 
-# The newest installed kernel that has the vcan module.
-kernel=
-for k in $(ls /boot/vmlinuz-* 2>/dev/null | sort -V); do
-    v=${k#/boot/vmlinuz-}
-    if [ -n "$(find "/lib/modules/$v" -name 'vcan.ko*' 2>/dev/null | head -n1)" ]; then kernel=$k; fi
-done
+kernel=$(vcan_kernel)
 [ -n "$kernel" ] || die "no kernel in /boot with a vcan module (install linux-image-amd64)"
 echo "$kernel"

@@ -1,0 +1,14 @@
+# Protocol (issue 5): the Markdown protocol document, generated from the DBC.
+#   make protocol-doc   rewrite dbc/PROTOCOL.md from dbc/arm.dbc (check it in;
+#                       tests/host/test_protocol_doc.py fails while it is stale)
+#   make busload        computed worst-case bus load of the DBC's cyclic messages,
+#                       failing above the 40 % budget of issue 5
+.PHONY: protocol-doc busload
+
+# Always regenerated (it takes a moment): a checkout's file times say nothing
+# about whether the checked-in document matches the DBC.
+protocol-doc: $(STAMP)
+	$(BIN)/python scripts/dbc_to_md.py dbc/arm.dbc -o dbc/PROTOCOL.md
+
+busload: $(STAMP)
+	$(BIN)/armctl busload --exact --max-percent 40
