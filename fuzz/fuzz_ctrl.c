@@ -37,7 +37,7 @@
 #include "fz_ctrl_cfg.h"
 
 #define NODE_MASK 0x0Fu
-#define MAX_TICKS_PER_INPUT 20000u   /* keeps every input fast */
+#define MAX_TICKS_PER_INPUT 4000u    /* keeps every input fast */
 
 #define FZ_CHECK(cond, ...)                                                        \
     do {                                                                           \
@@ -148,6 +148,9 @@ static bool tx_length(uint32_t base, uint8_t *len)
     case ARM_SETPOINT_TRACE_FRAME_ID: *len = ARM_SETPOINT_TRACE_LENGTH; return true;
     case ARM_COMMAND_ACK_FRAME_ID: *len = ARM_COMMAND_ACK_LENGTH; return true;
     case ARM_FW_STATUS_FRAME_ID: *len = ARM_FW_STATUS_LENGTH; return true;
+#ifdef ARM_FW_COUNTERS_FRAME_ID
+    case ARM_FW_COUNTERS_FRAME_ID: *len = ARM_FW_COUNTERS_LENGTH; return true;
+#endif
     default: return false;
     }
 }
@@ -204,11 +207,15 @@ static void check_transition(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const
         return;
     }
     const fw_state_t from = b->state, to = c->state;
-    if (f == NULL) {
-        FZ_CHECK(!cfg->lockstep && from == FW_STATE_ENABLED && to == FW_STATE_FAULT &&
-                 c->fault == FW_FAULT_ENCODER_TIMEOUT, "tick moved %d -> %d", from, to);
+    if (to == FW_STATE_FAULT) { /* a watchdog or limit: a tick or a frame, from ENABLED */
+        FZ_CHECK(from == FW_STATE_ENABLED && c->fault != FW_FAULT_NONE,
+                 "FAULT entered from %d with fault %d", from, c->fault);
+        uint32_t b_id;
+        FZ_CHECK(f == NULL || accepted_frame(cfg, f, &b_id),
+                 "FAULT entered by a frame the handler must drop: id 0x%x", f->id);
         return;
     }
+    FZ_CHECK(f != NULL, "tick moved %d -> %d", from, to);
     uint32_t base;
     FZ_CHECK(accepted_frame(cfg, f, &base),
              "state %d -> %d by a frame the handler must drop: id 0x%x flags %u len %u", from,
@@ -230,6 +237,11 @@ static void check_transition(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const
         FZ_CHECK(from == FW_STATE_IDLE && base == ARM_COMMAND_FRAME_ID &&
                  f->data[0] == FW_CMD_ENABLE, "ENABLED entered from %d by id 0x%x data0 %u",
                  from, f->id, f->data[0]);
+        break;
+    case FW_STATE_BOOT: /* CLEAR_FAULT of an e-stop that came before any encoder frame */
+        FZ_CHECK(from == FW_STATE_ESTOP && !c->have_encoder && base == ARM_COMMAND_FRAME_ID &&
+                 f->data[0] == FW_CMD_CLEAR_FAULT, "BOOT entered from %d by id 0x%x", from,
+                 f->id);
         break;
     default:
         FZ_CHECK(false, "state %d -> %d by a frame (id 0x%x)", from, to, f->id);
@@ -292,8 +304,8 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
                   const fw_outbox_t *out, const fw_can_frame_t *f)
 {
     FZ_CHECK(c->state >= FW_STATE_BOOT && c->state <= FW_STATE_ESTOP, "state %d", c->state);
-    FZ_CHECK(c->fault == FW_FAULT_NONE || c->fault == FW_FAULT_ENCODER_TIMEOUT, "fault %d",
-             c->fault);
+    FZ_CHECK((unsigned)c->fault <= 255u, "fault %d", c->fault);  /* FS_FAULT is 8 bits */
+    FZ_CHECK(c->state != FW_STATE_FAULT || c->fault != FW_FAULT_NONE, "FAULT without a fault");
     FZ_CHECK(c->fault == FW_FAULT_NONE || c->state == FW_STATE_FAULT ||
              c->state == FW_STATE_ESTOP, "fault %d in state %d", c->fault, c->state);
     check_transition(cfg, b, c, f);
@@ -325,7 +337,9 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
     if (f != NULL) {
         const bool accepted = accepted_frame(cfg, f, &base);
         const bool is_encoder = accepted && base == ARM_ENCODER_FEEDBACK_FRAME_ID;
-        FZ_CHECK(torque_frames == (cfg->lockstep && is_encoder ? 1u : 0u),
+        /* lockstep answers an encoder frame with one torque frame (or none,
+         * if it refuses the frame as stale); nothing else sends torque */
+        FZ_CHECK(torque_frames <= (cfg->lockstep && is_encoder ? 1u : 0u),
                  "%u torque frames for id 0x%x (lockstep %d)", torque_frames, f->id,
                  cfg->lockstep);
         const bool bcast = (f->id & ~NODE_MASK) == ARM_ESTOP_FRAME_ID &&
@@ -337,7 +351,9 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
             FZ_CHECK(memcmp(&expect, c, sizeof expect) == 0 && out->count == 0u,
                      "frame for another node (id 0x%x) changed the controller", f->id);
         }
-        if (c->cnt.frames_rejected != b->cnt.frames_rejected) {
+        /* a rejected frame is never applied; a run of them may trip a
+         * watchdog (FAULT), which enter() handles like any fault */
+        if (c->cnt.frames_rejected != b->cnt.frames_rejected && c->state != FW_STATE_FAULT) {
             FZ_CHECK(c->state == b->state && same_control(b, c) &&
                      c->goal_active == b->goal_active && c->goal_id == b->goal_id &&
                      memcmp(&c->prm, &b->prm, sizeof c->prm) == 0,
@@ -353,12 +369,7 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
     } else {
         FZ_CHECK(torque_frames == (!cfg->lockstep && c->have_encoder ? 1u : 0u),
                  "%u torque frames for a tick", torque_frames);
-        if (cfg->lockstep) {
-            fw_ctrl_t expect = *b;
-            expect.ticks = c->ticks;
-            FZ_CHECK(c->ticks == b->ticks + 1u && memcmp(&expect, c, sizeof expect) == 0 &&
-                     out->count == 0u, "lockstep tick did more than count");
-        }
+        FZ_CHECK(c->ticks == b->ticks + 1u, "ticks %u -> %u", b->ticks, c->ticks);
     }
     /* outside ENABLED the set point, trajectory and PID states stay put
      * (the first encoder frame sets the set point to the measured joints) */

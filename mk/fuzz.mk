@@ -72,7 +72,7 @@ fuzz: $(FUZZ_BINS)
 	    $(FUZZ_DIR)/fuzz_$$h $(FUZZ_DIR)/corpus/$$h fuzz/corpus/$$h \
 	        -max_total_time=$(FUZZ_SECONDS) -max_len=$$max $(FUZZ_OPTS) \
 	        -artifact_prefix=$(FUZZ_DIR)/artifacts/$$h- 2>&1 \
-	        | tee $(FUZZ_DIR)/$$h.log | grep -E '^(#[0-9]+ *(INITED|DONE)|stat::|==|SUMMARY|fuzz_|Test unit written)' ; \
+	        | tee $(FUZZ_DIR)/$$h.log | grep -E '^(#[0-9]+[[:space:]]+(INITED|DONE)|stat::|==|SUMMARY|fuzz_|  |.*runtime error|Test unit written)' ; \
 	    test $${PIPESTATUS[0]} -eq 0 || { echo "fuzz: $$h failed, see $(FUZZ_DIR)/$$h.log"; exit 1; }; \
 	done
 fuzz: SHELL := /bin/bash

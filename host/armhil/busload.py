@@ -317,6 +317,7 @@ def config_cycle_times(rates: dict) -> dict[str, float]:
     return {"ENCODER_FEEDBACK": tick_ms, "TORQUE_SETPOINT": tick_ms,
             "SETPOINT_TRACE": rates["trace_divider"] * tick_ms,
             "FW_STATUS": 1000.0 / rates["status_hz"],
+            "FW_COUNTERS": 1000.0 / rates["status_hz"],
             "PLANT_EE": rates["plant_ee_divider"] * tick_ms}
 
 

@@ -52,6 +52,14 @@ def firmware_cmd(interface: str, channel: str, node: int, lockstep: bool, gains:
            "--trace-divider", str(rates_cfg["trace_divider"]),
            "--status-hz", str(rates_cfg["status_hz"]),
            "--encoder-timeout-ms", str(rates_cfg["encoder_timeout_ms"])]
+    safety = rates_cfg.get("safety", {})
+    for key, flag in (("encoder_jump_rad", "--encoder-jump"), ("encoder_stale_frames", "--encoder-stale"),
+                      ("following_error_rad", "--following-error"),
+                      ("following_error_ms", "--following-error-ms"),
+                      ("joint_limit_margin_rad", "--joint-limit-margin"),
+                      ("saturation_ms", "--saturation-ms"), ("host_timeout_ms", "--host-timeout-ms")):
+        if key in safety:
+            cmd += [flag, repr(float(safety[key]))]
     for j in range(3):
         cmd += ["--gains", f"{j},{gains['p'][j]},{gains['i'][j]},{gains['d'][j]},{gains['i_clamp'][j]}"]
     mass = robot_cfg["mass"]

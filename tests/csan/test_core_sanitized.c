@@ -425,7 +425,8 @@ static void test_ctrl_params(void)
             tick(&r, 1);
             check_torque_frames(&r);
         }
-        CHECK(command(&r, FW_CMD_DISABLE) == 0);
+        /* full-scale jumps between ticks trip ENCODER_JUMP: clear or disable */
+        CHECK(command(&r, r.c.state == FW_STATE_FAULT ? FW_CMD_CLEAR_FAULT : FW_CMD_DISABLE) == 0);
     }
     /* the direct API with the extremes */
     uint32_t active = 0;

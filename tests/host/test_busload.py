@@ -220,15 +220,15 @@ def test_default_configuration_computed_load():
     load = computed_load()
     by_name = {r.name: r for r in load.rows}
     assert set(by_name) == {"ENCODER_FEEDBACK", "TORQUE_SETPOINT", "SETPOINT_TRACE",
-                            "FW_STATUS", "PLANT_EE"}
+                            "FW_STATUS", "FW_COUNTERS", "PLANT_EE"}
     assert {r.name for r in load.events} == {m.name for m in db().messages} - set(by_name)
     assert all(r.kbit_s == 0 for r in load.events)
-    # by hand: (1000 + 1000 + 500 + 10 + 100) frames/s x 135 bits = 352 350 bit/s
+    # by hand: (1000 + 1000 + 500 + 10 + 10 + 100) frames/s x 135 bits = 353 700 bit/s
     assert by_name["ENCODER_FEEDBACK"].kbit_s == pytest.approx(135.0)
     assert by_name["SETPOINT_TRACE"].percent == pytest.approx(6.75)
-    assert load.frames_per_s == pytest.approx(2610.0)
-    assert load.bits_per_s == pytest.approx(352_350.0)
-    assert load.percent == pytest.approx(35.235)
+    assert load.frames_per_s == pytest.approx(2620.0)
+    assert load.bits_per_s == pytest.approx(353_700.0)
+    assert load.percent == pytest.approx(35.37)
     assert load.percent <= 40.0, "issue 5: default configuration must stay <= 40 % of 1 Mbit/s"
 
 
@@ -236,7 +236,7 @@ def test_computed_load_scales_with_nodes_and_bitrate():
     base = computed_load().percent
     assert computed_load(nodes=2).percent == pytest.approx(2 * base)
     assert computed_load(bitrate=500_000).percent == pytest.approx(2 * base)
-    assert computed_load(nodes=3, bitrate=125_000).bits_per_s == pytest.approx(3 * 352_350.0)
+    assert computed_load(nodes=3, bitrate=125_000).bits_per_s == pytest.approx(3 * 353_700.0)
     with pytest.raises(ArmhilError):
         computed_load(nodes=17)
     with pytest.raises(ArmhilError):
@@ -324,10 +324,10 @@ def test_cli_computed_table_and_json():
     r = armctl()
     assert r.returncode == 0, r.stderr
     assert "ENCODER_FEEDBACK" in r.stdout and "event" in r.stdout
-    assert "computed worst case: 35.23 % of 1 Mbit/s" in r.stdout
+    assert "computed worst case: 35.37 % of 1 Mbit/s" in r.stdout
     r = armctl("--json", "--nodes", "2", "--bitrate", "1M")
     out = json.loads(r.stdout)
-    assert out["computed"]["total"]["percent"] == pytest.approx(70.47)
+    assert out["computed"]["total"]["percent"] == pytest.approx(70.74)
     assert out["computed"]["nodes"] == 2 and out["config_mismatches"] == []
 
 
@@ -368,7 +368,7 @@ def check_measured(measured: dict, computed_percent: float, slack: float):
     # the DBC's rates, with `slack` below: a starved real-time firmware skips
     # ticks (it resynchronises instead of bursting), never sends more
     for name, hz in (("ENCODER_FEEDBACK", 1000), ("TORQUE_SETPOINT", 1000),
-                     ("SETPOINT_TRACE", 500), ("PLANT_EE", 100), ("FW_STATUS", 10)):
+                     ("SETPOINT_TRACE", 500), ("PLANT_EE", 100), ("FW_STATUS", 10), ("FW_COUNTERS", 10)):
         assert (1 - slack) * hz <= rates.get(name, 0) <= 1.05 * hz + 1, \
             f"{name} at {rates.get(name)} frames/s, expected ~{hz}"
 

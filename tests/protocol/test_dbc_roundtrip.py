@@ -51,11 +51,15 @@ def test_c_and_cantools_agree(libfwcore, msg):
     pack = getattr(libfwcore, f"arm_{snake(msg.name)}_pack")
     unpack = getattr(libfwcore, f"arm_{snake(msg.name)}_unpack")
     rng = random.Random(msg.frame_id)
+    mux = next((sig for sig in msg.signals if sig.is_multiplexer), None)
     for _ in range(500):
         raw = {}
+        page = rng.choice(list(mux.choices or range(int(mux.maximum) + 1))) if mux else None
         for sig in msg.signals:
+            if mux is not None and sig is not mux and page not in (sig.multiplexer_ids or []):
+                continue          # a multiplexed signal of another page
             lo, hi = raw_range(sig)
-            raw[sig.name] = rng.choice([lo, hi, 0, rng.randint(lo, hi)])
+            raw[sig.name] = page if sig is mux else rng.choice([lo, hi, 0, rng.randint(lo, hi)])
         py_bytes = msg.encode(raw, scaling=False, strict=False)
         s = struct(**{snake(k): v for k, v in raw.items()})
         buf = (ctypes.c_uint8 * msg.length)()

@@ -34,6 +34,13 @@ static int32_t wire_goal_to_q24(int16_t raw) /* 0.1 mm units */
     return (int32_t)((num + (num >= 0 ? 5000 : -5000)) / 10000);
 }
 
+/* A frame of ours that is not applied: counted in total and by cause. */
+static void reject(fw_ctrl_t *c, uint32_t *cause)
+{
+    c->cnt.frames_rejected++;
+    (*cause)++;
+}
+
 static void emit(const fw_ctrl_cfg_t *cfg, fw_outbox_t *out, uint32_t base_id,
                  const uint8_t *data, uint8_t len)
 {
@@ -118,7 +125,23 @@ static void emit_status(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out
     if (c->have_goal_status && out->count < FW_OUTBOX_MAX) {
         out->frame[out->count++] = c->last_goal_status;
     }
-}
+    /* one page of counters per heartbeat, in turn */
+    const fw_ctrl_counters_t *k = &c->cnt;
+    struct arm_fw_counters_t pg;
+    memset(&pg, 0, sizeof pg);
+    pg.fc_page = (uint8_t)(c->status_count++ % 4u);
+    switch (pg.fc_page) {
+    case 0: pg.fc_rx = k->frames_rx & 0xFFFFFFu; pg.fc_rejected = k->frames_rejected & 0xFFFFFFu; break;
+    case 1: pg.fc_bad_length = (uint16_t)k->bad_length; pg.fc_unknown_id = (uint16_t)k->unknown_id;
+            pg.fc_bad_format = (uint16_t)k->bad_format; break;
+    case 2: pg.fc_bad_value = (uint16_t)k->bad_value; pg.fc_wrong_state = (uint16_t)k->wrong_state;
+            pg.fc_bad_sequence = (uint16_t)k->bad_sequence; break;
+    default: pg.fc_encoder_lost = (uint16_t)k->encoder_lost;
+            pg.fc_deadline_misses = (uint16_t)k->deadline_misses; pg.fc_faults = (uint16_t)k->faults; break;
+    }
+    uint8_t dc[8];
+    arm_fw_counters_pack(dc, &pg, sizeof dc);
+    emit(cfg, out, ARM_FW_COUNTERS_FRAME_ID, dc, ARM_FW_COUNTERS_LENGTH);}
 
 void fw_ctrl_init(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c)
 {
@@ -137,10 +160,15 @@ static void hold_here(fw_ctrl_t *c)
     memcpy(c->q_sp_rad_q28, c->q_meas_rad_q28, sizeof c->q_sp_rad_q28);
     fw_traj_start(&c->traj, c->q_meas_rad_q28, c->q_meas_rad_q28, 0);
     c->line = false;
+    c->following_ticks = 0;
+    c->saturated_ticks = 0;
+    c->streaming = false;
     for (int j = 0; j < 3; j++) {
         fw_pid_reset(&c->pid[j]);
     }
 }
+
+static void pack_torque(fw_ctrl_t *c, fw_can_frame_t *f, uint8_t node_id);
 
 static void enter(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_state_t s, fw_outbox_t *out)
 {
@@ -150,6 +178,53 @@ static void enter(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_state_t s, fw_outbo
         hold_here(c);
     }
     c->state = s;
+    if (s != FW_STATE_ENABLED) {
+        /* a lockstep resend of this tick must not replay the torque from
+         * before the stop */
+        c->tau_nm_q16[0] = c->tau_nm_q16[1] = c->tau_nm_q16[2] = 0;
+        pack_torque(c, &c->last_torque, cfg->node_id);
+    }
+}
+
+/* A detected fault: category-0 stop. Called before the step computes its
+ * torque, so the frame of the detecting tick already carries zero torque
+ * and the brake request. Latched until CLEAR_FAULT. */
+static void raise_fault(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_fault_t f, fw_outbox_t *out)
+{
+    if (c->state != FW_STATE_ENABLED) {
+        return;
+    }
+    c->fault = f;
+    c->cnt.faults++;
+    enter(cfg, c, FW_STATE_FAULT, out);
+}
+
+static int32_t abs32(int32_t v) { return v < 0 ? -v : v; }
+
+/* The watchdogs and limits that look at one control step. */
+static void check_limits(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
+{
+    bool following = false, saturated = false, beyond = false;
+    for (int j = 0; j < 3; j++) {
+        const int64_t e = (int64_t)c->q_sp_rad_q28[j] - c->q_meas_rad_q28[j];
+        following |= e > cfg->following_error_rad_q28 || e < -cfg->following_error_rad_q28;
+        saturated |= c->pid[j].saturated;
+        beyond |= (int64_t)c->q_meas_rad_q28[j] < (int64_t)cfg->kin.q_min_rad_q28[j] - cfg->joint_limit_margin_rad_q28
+               || (int64_t)c->q_meas_rad_q28[j] > (int64_t)cfg->kin.q_max_rad_q28[j] + cfg->joint_limit_margin_rad_q28;
+    }
+    c->following_ticks = following ? c->following_ticks + 1 : 0;
+    c->saturated_ticks = saturated ? c->saturated_ticks + 1 : 0;
+    c->ticks_since_stream++;
+    if (beyond && cfg->joint_limit_margin_rad_q28 >= 0) {
+        raise_fault(cfg, c, FW_FAULT_JOINT_LIMIT, out);
+    } else if (cfg->following_error_ticks != 0 && c->following_ticks >= cfg->following_error_ticks) {
+        raise_fault(cfg, c, FW_FAULT_FOLLOWING_ERROR, out);
+    } else if (cfg->saturation_ticks != 0 && c->saturated_ticks >= cfg->saturation_ticks) {
+        raise_fault(cfg, c, FW_FAULT_TORQUE_SATURATION, out);
+    } else if (c->streaming && cfg->host_timeout_ticks != 0 &&
+               c->ticks_since_stream > cfg->host_timeout_ticks) {
+        raise_fault(cfg, c, FW_FAULT_HOST_TIMEOUT, out);
+    }
 }
 
 /* ---- the control step --------------------------------------------------- */
@@ -174,19 +249,27 @@ static void track_goal(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, bool moving, fw_o
     }
 }
 
-static void emit_torque(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
+static void pack_torque(fw_ctrl_t *c, fw_can_frame_t *f, uint8_t node_id)
 {
-    struct arm_torque_setpoint_t m = {
+    const struct arm_torque_setpoint_t m = {
         .tq_tick = c->enc_tick,
         .tq_brake = (uint8_t)(c->state == FW_STATE_ENABLED ? 0u : 1u),
         .tq_tau0 = nm_q16_to_wire(c->tau_nm_q16[0]),
         .tq_tau1 = nm_q16_to_wire(c->tau_nm_q16[1]),
         .tq_tau2 = nm_q16_to_wire(c->tau_nm_q16[2]),
     };
-    uint8_t d[8];
-    arm_torque_setpoint_pack(d, &m, sizeof d);
-    emit(cfg, out, ARM_TORQUE_SETPOINT_FRAME_ID, d, ARM_TORQUE_SETPOINT_LENGTH);
-    c->last_torque = out->frame[out->count - 1];
+    memset(f, 0, sizeof *f);
+    f->id = ARM_TORQUE_SETPOINT_FRAME_ID | (node_id & NODE_MASK);
+    f->len = ARM_TORQUE_SETPOINT_LENGTH;
+    arm_torque_setpoint_pack(f->data, &m, ARM_TORQUE_SETPOINT_LENGTH);
+}
+
+static void emit_torque(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
+{
+    pack_torque(c, &c->last_torque, cfg->node_id);
+    if (out->count < FW_OUTBOX_MAX) {
+        out->frame[out->count++] = c->last_torque;
+    }
     c->answered = true;
 }
 
@@ -216,8 +299,12 @@ static bool next_set_point(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c)
 
 static void step(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
 {
+    bool moving = false;
     if (c->state == FW_STATE_ENABLED) {
-        const bool moving = next_set_point(cfg, c);
+        moving = next_set_point(cfg, c);
+        check_limits(cfg, c, out);
+    }
+    if (c->state == FW_STATE_ENABLED) {
         int32_t ff[3] = {0, 0, 0};
         if (c->prm.grav_comp) {
             fw_grav_torque(&c->prm.grav, &cfg->kin, c->q_sp_rad_q28, ff);
@@ -255,29 +342,51 @@ static void on_encoder(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_fram
 {
     struct arm_encoder_feedback_t m;
     (void)arm_encoder_feedback_unpack(&m, f->data, f->len); /* length checked */
-    if (cfg->lockstep && c->have_encoder && m.enc_tick == c->enc_tick && c->answered) {
-        /* The plant resent a tick: answer again, do not step twice. */
-        if (out->count < FW_OUTBOX_MAX) {
-            out->frame[out->count++] = c->last_torque;
-        }
-        return;
-    }
+    const int32_t q[3] = { wire_q16_to_q28(m.enc_q0), wire_q16_to_q28(m.enc_q1),
+                           wire_q16_to_q28(m.enc_q2) };
+    /* The tick is the control loop's alive counter. */
     if (c->have_encoder) {
         const uint32_t gap = (m.enc_tick + TICK_MOD - c->enc_tick) % TICK_MOD;
-        if (gap > 1u) {
+        if (gap == 0u) {
+            reject(c, &c->cnt.bad_sequence);     /* repeated: never applied twice */
+            if (cfg->lockstep && c->answered && out->count < FW_OUTBOX_MAX) {
+                out->frame[out->count++] = c->last_torque; /* a resend: answer again */
+            }
+            return;
+        }
+        if (gap > TICK_MOD / 2u) {
+            reject(c, &c->cnt.bad_sequence);     /* stale or out of order */
+            if (++c->encoder_stale_run < cfg->encoder_stale_limit) {
+                return;
+            }
+            /* the sender's count restarted: fault, and follow the new count */
+            raise_fault(cfg, c, FW_FAULT_ENCODER_SEQUENCE, out);
+        } else if (gap > 1u) {
             c->cnt.encoder_lost += gap - 1u;
+            if (cfg->lockstep) {
+                /* lockstep never skips a tick: the plant stepped without us */
+                raise_fault(cfg, c, FW_FAULT_ENCODER_SEQUENCE, out);
+            }
+        }
+        const int64_t jump_limit = (int64_t)cfg->encoder_jump_rad_q28 * (int64_t)(gap > TICK_MOD / 2u ? 1u : gap);
+        for (int j = 0; j < 3; j++) {
+            if (cfg->encoder_jump_rad_q28 > 0 &&
+                (int64_t)abs32(q[j] - c->q_meas_rad_q28[j]) > jump_limit) {
+                raise_fault(cfg, c, FW_FAULT_ENCODER_JUMP, out);
+            }
         }
     }
+    c->encoder_stale_run = 0;
     c->enc_tick = m.enc_tick;
-    c->q_meas_rad_q28[0] = wire_q16_to_q28(m.enc_q0);
-    c->q_meas_rad_q28[1] = wire_q16_to_q28(m.enc_q1);
-    c->q_meas_rad_q28[2] = wire_q16_to_q28(m.enc_q2);
+    memcpy(c->q_meas_rad_q28, q, sizeof q);
     c->ticks_since_encoder = 0;
     c->answered = false;
     if (!c->have_encoder) {
         c->have_encoder = true;
         hold_here(c);
-        c->state = FW_STATE_IDLE;
+        if (c->state == FW_STATE_BOOT) {
+            c->state = FW_STATE_IDLE;   /* an e-stop before feedback stays latched */
+        }
     }
     if (cfg->lockstep) {
         step(cfg, c, out);
@@ -329,12 +438,12 @@ static void on_goal(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_frame_t
     struct arm_cart_goal_t m;
     (void)arm_cart_goal_unpack(&m, f->data, f->len);
     if (c->state != FW_STATE_ENABLED) {
-        c->cnt.frames_rejected++;
+        reject(c, &c->cnt.wrong_state);
         emit_goal_status(cfg, c, out, m.goal_id, FW_GOAL_REJECTED, FW_REASON_WRONG_STATE, 0, 0);
         return;
     }
     if (m.goal_branch > FW_KIN_BRANCH_ELBOW_B) {
-        c->cnt.frames_rejected++;
+        reject(c, &c->cnt.bad_value);
         emit_goal_status(cfg, c, out, m.goal_id, FW_GOAL_REJECTED, FW_KIN_BAD_VALUE, 0, 0);
         return;
     }
@@ -349,6 +458,7 @@ static void on_goal(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_frame_t
         r = check_line(cfg, c, from, p, q);
     }
     if (r != FW_KIN_OK) {
+        reject(c, &c->cnt.bad_value);
         emit_goal_status(cfg, c, out, m.goal_id, FW_GOAL_REJECTED, (uint8_t)r, 0, 0);
         return;
     }
@@ -386,15 +496,30 @@ static void on_joint_target(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can
     uint8_t reason = 0;
     if (c->state != FW_STATE_ENABLED) {
         reason = FW_REASON_WRONG_STATE;
+        reject(c, &c->cnt.wrong_state);
     } else if (m.jt_mode > 2u) {
         reason = FW_KIN_BAD_VALUE;
+        reject(c, &c->cnt.bad_value);
     } else if (!within_limits(cfg, q)) {
         reason = FW_KIN_JOINT_LIMIT;
+        reject(c, &c->cnt.bad_value);
     }
     if (reason != 0) {
-        c->cnt.frames_rejected++;
         emit_goal_status(cfg, c, out, id, FW_GOAL_REJECTED, reason, 0, 0);
         return;
+    }
+    if (m.jt_mode == 2u) {
+        /* streamed set points carry JT_SEQ as an alive counter (5 bits) */
+        const uint32_t gap = (m.jt_seq + 32u - c->stream_seq) % 32u;
+        if (c->streaming && (gap == 0u || gap > 16u)) {
+            reject(c, &c->cnt.bad_sequence);
+            return;
+        }
+        c->streaming = true;
+        c->stream_seq = m.jt_seq;
+        c->ticks_since_stream = 0;
+    } else {
+        c->streaming = false;
     }
     end_goal(cfg, c, out, FW_GOAL_ABORTED, 0, c->goal_elapsed);
     c->line = false;
@@ -418,10 +543,17 @@ static void on_estop(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_frame_
     struct arm_estop_t m;
     (void)arm_estop_unpack(&m, f->data, f->len);
     if (m.estop_request != 1u) {
-        c->cnt.frames_rejected++;
+        reject(c, &c->cnt.bad_value);
         return;
     }
     enter(cfg, c, FW_STATE_ESTOP, out);
+    /* acknowledged, so that a host knows every torque frame after this one
+     * is zero */
+    const struct arm_command_ack_t a = { .ca_seq = 0, .ca_code = FW_CMD_ESTOP_ACK,
+                                         .ca_result = 0, .ca_state = (uint8_t)c->state };
+    uint8_t d[8];
+    arm_command_ack_pack(d, &a, sizeof d);
+    emit(cfg, out, ARM_COMMAND_ACK_FRAME_ID, d, ARM_COMMAND_ACK_LENGTH);
 }
 
 static void on_command(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_frame_t *f,
@@ -448,7 +580,7 @@ static void on_command(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_fram
     case FW_CMD_CLEAR_FAULT:
         if (c->state == FW_STATE_FAULT || c->state == FW_STATE_ESTOP) {
             c->fault = FW_FAULT_NONE;
-            enter(cfg, c, FW_STATE_IDLE, out);
+            enter(cfg, c, c->have_encoder ? FW_STATE_IDLE : FW_STATE_BOOT, out);
         } else if (c->state != FW_STATE_IDLE) {
             result = 1;
         }
@@ -457,8 +589,10 @@ static void on_command(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_fram
         result = 2;
         break;
     }
-    if (result != 0) {
-        c->cnt.frames_rejected++;
+    if (result == 1) {
+        reject(c, &c->cnt.wrong_state);
+    } else if (result != 0) {
+        reject(c, &c->cnt.bad_value);
     }
     const struct arm_command_ack_t a = { .ca_seq = m.cmd_seq, .ca_code = m.cmd_code,
                                          .ca_result = result, .ca_state = (uint8_t)c->state };
@@ -612,7 +746,7 @@ static void on_param_set(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_fr
     const fw_param_result_t r = fw_ctrl_set_param(cfg, c, m.ps_joint, m.ps_param, m.ps_value,
                                                   &active);
     if (r != FW_PARAM_OK) {
-        c->cnt.frames_rejected++;
+        reject(c, r == FW_PARAM_WRONG_STATE ? &c->cnt.wrong_state : &c->cnt.bad_value);
     }
     emit_param_ack(cfg, out, m.ps_seq, m.ps_joint, m.ps_param, r, active);
 }
@@ -625,7 +759,7 @@ static void on_param_get(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_fr
     uint32_t v = 0;
     const fw_param_result_t r = fw_ctrl_get_param(cfg, c, m.pg_joint, m.pg_param, &v);
     if (r != FW_PARAM_OK) {
-        c->cnt.frames_rejected++;
+        reject(c, &c->cnt.bad_value);
     }
     emit_param_ack(cfg, out, m.pg_seq, m.pg_joint, m.pg_param, r, v);
 }
@@ -645,6 +779,11 @@ void fw_ctrl_on_frame(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
     if (!ours_node && !estop_broadcast) {
         return; /* another arm's frame */
     }
+    if ((f->flags & (FW_CAN_FLAG_EXTENDED | FW_CAN_FLAG_REMOTE | FW_CAN_FLAG_ERROR |
+                     FW_CAN_FLAG_FD)) != 0u) {
+        reject(c, &c->cnt.bad_format); /* no frame of this protocol looks like this */
+        return;
+    }
     uint8_t want_len;
     handler_t h;
     switch (base) {
@@ -661,18 +800,24 @@ void fw_ctrl_on_frame(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
     case ARM_SETPOINT_TRACE_FRAME_ID:
     case ARM_COMMAND_ACK_FRAME_ID:
     case ARM_FW_STATUS_FRAME_ID:
+    case ARM_FW_COUNTERS_FRAME_ID:
     case ARM_PLANT_EE_FRAME_ID:
         return; /* frames this firmware sends, or telemetry for the host */
     default:
-        c->cnt.frames_rejected++; /* unknown id at our node */
+        reject(c, &c->cnt.unknown_id); /* an id of this node the DBC does not define */
         return;
     }
-    if ((f->flags & (FW_CAN_FLAG_EXTENDED | FW_CAN_FLAG_REMOTE | FW_CAN_FLAG_ERROR |
-                     FW_CAN_FLAG_FD)) != 0u || f->len != want_len) {
-        c->cnt.frames_rejected++;
+    if (f->len != want_len) {
+        reject(c, &c->cnt.bad_length);
         return;
     }
     h(cfg, c, f, out);
+}
+
+void fw_ctrl_count_undecodable(fw_ctrl_t *c)
+{
+    c->cnt.frames_rx++;
+    reject(c, &c->cnt.bad_format);
 }
 
 void fw_ctrl_tick(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
@@ -683,9 +828,8 @@ void fw_ctrl_tick(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
     }
     if (c->have_encoder) {
         c->ticks_since_encoder++;
-        if (c->state == FW_STATE_ENABLED && c->ticks_since_encoder > cfg->encoder_timeout_ticks) {
-            c->fault = FW_FAULT_ENCODER_TIMEOUT;
-            enter(cfg, c, FW_STATE_FAULT, out);
+        if (c->ticks_since_encoder > cfg->encoder_timeout_ticks) {
+            raise_fault(cfg, c, FW_FAULT_ENCODER_TIMEOUT, out);
         }
         step(cfg, c, out);
     }

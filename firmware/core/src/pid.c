@@ -20,8 +20,10 @@ int32_t fw_pid_alpha_q16(uint32_t cutoff_hz, uint32_t rate_hz)
     if (cutoff_hz == 0 || rate_hz == 0) {
         return 65536;
     }
-    /* w = 2*pi*fc/rate in Q16; 2*pi in Q16 = 411775 */
-    const int64_t w = (int64_t)411775 * cutoff_hz / rate_hz;
+    /* w = 2*pi*fc/rate in Q16; 2*pi in Q16 = 411775. A cut-off above the
+     * rate filters nothing anyway: clamped there, so w << 16 stays in range. */
+    const int64_t fc = cutoff_hz > rate_hz ? rate_hz : cutoff_hz;
+    const int64_t w = (int64_t)411775 * fc / rate_hz;
     return (int32_t)((w << 16) / (65536 + w));
 }
 
@@ -49,7 +51,7 @@ int32_t fw_pid_step(const fw_pid_cfg_t *cfg, fw_pid_state_t *st,
         de = clamp64(de, -((int64_t)1 << 28), (int64_t)1 << 28);
     }
     const int64_t alpha = cfg->d_alpha_q16 > 0 ? cfg->d_alpha_q16 : 65536;
-    st->d_filt_rad_q44 += (alpha * ((de << 16) - st->d_filt_rad_q44)) >> 16;
+    st->d_filt_rad_q44 += (alpha * (de * 65536 - st->d_filt_rad_q44)) >> 16;
     /* d * (de/dt) = d * rate * (filtered change per tick). The filter state is
      * Q36 per tick (after >> 8); the product is split into its Q28 part and
      * the 8 bits below, so that it is exact and stays inside int64. The clamp
@@ -78,7 +80,7 @@ int32_t fw_pid_step(const fw_pid_cfg_t *cfg, fw_pid_state_t *st,
 
     const int64_t sum = clamp64(p_term, -lim44 * 4, lim44 * 4)
                       + d_term
-                      + st->i_term_nm_q44 + ((int64_t)ff_nm_q16 << 28);
+                      + st->i_term_nm_q44 + (int64_t)ff_nm_q16 * ((int64_t)1 << 28);
     const int64_t out = clamp64(sum, -lim44, lim44);
     st->saturated = out != sum;
     st->prev_error_rad_q28 = (int32_t)error;

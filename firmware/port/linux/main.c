@@ -120,6 +120,13 @@ static void usage(FILE *to)
           "  --trace-divider N       SETPOINT_TRACE every N ticks, 0 off (2)\n"
           "  --status-hz N           FW_STATUS rate (10)\n"
           "  --encoder-timeout-ms N  real time: FAULT without encoder frames (20)\n"
+          "  --encoder-jump RAD      largest plausible joint change per tick (0.05)\n"
+          "  --encoder-stale N       stale encoder frames in a row before FAULT (3)\n"
+          "  --following-error RAD   following-error limit (0.3)...\n"
+          "  --following-error-ms N  ...held this long -> FAULT (100; 0 off)\n"
+          "  --joint-limit-margin R  FAULT beyond the joint limits by R rad (0.05)\n"
+          "  --saturation-ms N       at the effort limit this long -> FAULT (1000; 0 off)\n"
+          "  --host-timeout-ms N     streamed set points must come this often (100; 0 off)\n"
           "  --quiet                 no start-up line\n", to);
 }
 
@@ -134,10 +141,13 @@ int main(int argc, char **argv)
     double rate = 1000, node = 1, settle = 50, trace_div = 2, status_hz = 10, enc_timeout_ms = 20;
     double d_filter_hz = 0, masses[3] = {0.5, 0.5, 0.5}, casing = 0.001, payload = 0.01;
     bool lockstep = false, d_on_meas = false, grav_comp = false;
+    double enc_jump = 0.05, enc_stale = 3, fe = 0.3, fe_ms = 100, jl_margin = 0.05, sat_ms = 1000,
+           host_to_ms = 100;
 
     enum { O_CAN = 256, O_ALLOW, O_NODE, O_LOCK, O_RATE, O_LINKS, O_JMIN, O_JMAX, O_FLOOR,
            O_GAINS, O_EFFORT, O_SPEED, O_MINMOVE, O_TOL, O_SETTLE, O_GTO, O_TRACE, O_STATUS,
-           O_ENCTO, O_QUIET, O_HELP, O_DFILT, O_DMEAS, O_MASSES, O_CASING, O_PAYLOAD, O_GRAV };
+           O_ENCTO, O_QUIET, O_HELP, O_DFILT, O_DMEAS, O_MASSES, O_CASING, O_PAYLOAD, O_GRAV,
+           O_EJUMP, O_ESTALE, O_FE, O_FEMS, O_JLM, O_SATMS, O_HOSTTO };
     static const struct option opts[] = {
         {"can", required_argument, 0, O_CAN}, {"allow-real-network", no_argument, 0, O_ALLOW},
         {"node", required_argument, 0, O_NODE}, {"lockstep", no_argument, 0, O_LOCK},
@@ -155,6 +165,13 @@ int main(int argc, char **argv)
         {"d-on-measurement", no_argument, 0, O_DMEAS},
         {"masses", required_argument, 0, O_MASSES}, {"casing-mass", required_argument, 0, O_CASING},
         {"payload", required_argument, 0, O_PAYLOAD}, {"gravity-comp", no_argument, 0, O_GRAV},
+        {"encoder-jump", required_argument, 0, O_EJUMP},
+        {"encoder-stale", required_argument, 0, O_ESTALE},
+        {"following-error", required_argument, 0, O_FE},
+        {"following-error-ms", required_argument, 0, O_FEMS},
+        {"joint-limit-margin", required_argument, 0, O_JLM},
+        {"saturation-ms", required_argument, 0, O_SATMS},
+        {"host-timeout-ms", required_argument, 0, O_HOSTTO},
         {"quiet", no_argument, 0, O_QUIET}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
     int o;
     while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
@@ -197,6 +214,13 @@ int main(int argc, char **argv)
         case O_CASING: casing = parse_num(optarg, "--casing-mass"); break;
         case O_PAYLOAD: payload = parse_num(optarg, "--payload"); break;
         case O_GRAV: grav_comp = true; break;
+        case O_EJUMP: enc_jump = parse_num(optarg, "--encoder-jump"); break;
+        case O_ESTALE: enc_stale = parse_num(optarg, "--encoder-stale"); break;
+        case O_FE: fe = parse_num(optarg, "--following-error"); break;
+        case O_FEMS: fe_ms = parse_num(optarg, "--following-error-ms"); break;
+        case O_JLM: jl_margin = parse_num(optarg, "--joint-limit-margin"); break;
+        case O_SATMS: sat_ms = parse_num(optarg, "--saturation-ms"); break;
+        case O_HOSTTO: host_to_ms = parse_num(optarg, "--host-timeout-ms"); break;
         case O_QUIET: quiet = true; break;
         case O_HELP: case 'h': usage(stdout); return 0;
         default: usage(stderr); return 2;
@@ -264,6 +288,18 @@ int main(int argc, char **argv)
     cfg.trace_divider = to_count(trace_div, "--trace-divider");
     cfg.status_divider = to_count(rate / status_hz, "--status-hz");
     cfg.encoder_timeout_ticks = to_count(enc_timeout_ms * rate / 1000.0, "--encoder-timeout-ms");
+    if (enc_jump < 0 || enc_jump > 7 || fe <= 0 || fe > 7 || jl_margin < 0 || jl_margin > 1 ||
+        enc_stale < 1) {
+        die("%s", "--encoder-jump 0..7 rad, --following-error 0<E<=7 rad, "
+                  "--joint-limit-margin 0..1 rad, --encoder-stale >= 1");
+    }
+    cfg.encoder_jump_rad_q28 = to_q(enc_jump, 28, "--encoder-jump");
+    cfg.encoder_stale_limit = to_count(enc_stale, "--encoder-stale");
+    cfg.following_error_rad_q28 = to_q(fe, 28, "--following-error");
+    cfg.following_error_ticks = to_count(fe_ms * rate / 1000.0, "--following-error-ms");
+    cfg.joint_limit_margin_rad_q28 = to_q(jl_margin, 28, "--joint-limit-margin");
+    cfg.saturation_ticks = to_count(sat_ms * rate / 1000.0, "--saturation-ms");
+    cfg.host_timeout_ticks = to_count(host_to_ms * rate / 1000.0, "--host-timeout-ms");
 
     char err[256] = "";
     fw_can_link_t *link = fw_link_open(spec, allow_real, err, sizeof err);
@@ -301,8 +337,7 @@ int main(int argc, char **argv)
         if (r == 1) {
             fw_ctrl_on_frame(&cfg, &ctrl, &f, &out);
         } else if (r == -EBADMSG) {
-            ctrl.cnt.frames_rx++;
-            ctrl.cnt.frames_rejected++;
+            fw_ctrl_count_undecodable(&ctrl);
         } else if (r < 0 && r != -EINTR && r != -EAGAIN) {
             fprintf(stderr, "armfw: CAN receive failed: %s\n", strerror(-r));
             rc = 1;

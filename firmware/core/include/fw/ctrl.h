@@ -47,10 +47,17 @@ typedef enum {
     FW_STATE_ESTOP = 4    /* zero torque, brake */
 } fw_state_t;
 
-/* Faults; numbers go on the wire (FS_FAULT). */
+/* Faults; the numbers go on the wire (FS_FAULT in dbc/arm.dbc, whose value
+ * table is this list: tests/protocol checks they agree). Never renumber. */
 typedef enum {
     FW_FAULT_NONE = 0,
-    FW_FAULT_ENCODER_TIMEOUT = 1
+    FW_FAULT_ENCODER_TIMEOUT = 1,   /* real time: no encoder frame for the timeout */
+    FW_FAULT_ENCODER_SEQUENCE = 2,  /* stale ticks in a row; lockstep: a skipped tick */
+    FW_FAULT_ENCODER_JUMP = 3,      /* a joint moved faster than physically plausible */
+    FW_FAULT_FOLLOWING_ERROR = 4,   /* |set point - position| over the limit, sustained */
+    FW_FAULT_JOINT_LIMIT = 5,       /* a measured joint beyond its limit + margin */
+    FW_FAULT_TORQUE_SATURATION = 6, /* a joint at its effort limit, sustained */
+    FW_FAULT_HOST_TIMEOUT = 7       /* streamed set points stopped */
 } fw_fault_t;
 
 /* Goal status values (GS_STATUS) and extra reasons beyond fw_kin_reason_t. */
@@ -76,7 +83,9 @@ typedef enum {
     FW_PARAM_BAD_JOINT = 3, FW_PARAM_WRONG_STATE = 4
 } fw_param_result_t;
 
-typedef enum { FW_CMD_ENABLE = 1, FW_CMD_DISABLE = 2, FW_CMD_CLEAR_FAULT = 3 } fw_cmd_t;
+/* COMMAND codes (CMD_CODE); COMMAND_ACK also answers ESTOP, with code 0. */
+typedef enum { FW_CMD_ESTOP_ACK = 0, FW_CMD_ENABLE = 1, FW_CMD_DISABLE = 2,
+               FW_CMD_CLEAR_FAULT = 3 } fw_cmd_t;
 
 /* The largest gain a host may set (N*m/rad, N*m/(rad*s), N*m*s/rad). */
 #define FW_GAIN_MAX_Q16 ((int32_t)30000 << 16)
@@ -103,13 +112,30 @@ typedef struct {
     uint32_t trace_divider;         /* SETPOINT_TRACE every N steps (0: off) */
     uint32_t status_divider;        /* FW_STATUS every N ticks */
     uint32_t encoder_timeout_ticks; /* real time: no encoder frame -> FAULT */
+    /* watchdogs and limits; a zero tick count disables the check */
+    int32_t  encoder_jump_rad_q28;  /* largest plausible change per tick */
+    uint32_t encoder_stale_limit;   /* stale encoder frames in a row -> FAULT */
+    int32_t  following_error_rad_q28;
+    uint32_t following_error_ticks;
+    int32_t  joint_limit_margin_rad_q28;
+    uint32_t saturation_ticks;
+    uint32_t host_timeout_ticks;    /* streamed JOINT_TARGETs must come this often */
 } fw_ctrl_cfg_t;
 
+/* Counters only grow (libcanard style). frames_rejected is the sum of the
+ * bad_* and wrong_state causes. */
 typedef struct {
     uint32_t frames_rx;         /* every frame handed in */
-    uint32_t frames_rejected;   /* ours but malformed or not allowed */
+    uint32_t frames_rejected;   /* ours, and not applied */
+    uint32_t bad_length;        /* DLC does not match the DBC */
+    uint32_t unknown_id;        /* an id of this node that the DBC does not define */
+    uint32_t bad_format;        /* extended id, RTR, FD or error frame */
+    uint32_t bad_value;         /* a signal outside its range or meaning */
+    uint32_t wrong_state;       /* not allowed in this state */
+    uint32_t bad_sequence;      /* repeated, stale or out-of-order control frames */
     uint32_t encoder_lost;      /* tick gaps seen in ENCODER_FEEDBACK */
     uint32_t deadline_misses;   /* reported by the port */
+    uint32_t faults;            /* transitions into FAULT */
 } fw_ctrl_counters_t;
 
 typedef struct {
@@ -122,6 +148,13 @@ typedef struct {
     uint8_t  enc_tick;
     int32_t  q_meas_rad_q28[3];
     uint32_t ticks_since_encoder;
+    uint32_t encoder_stale_run;
+    /* watchdogs */
+    uint32_t following_ticks;
+    uint32_t saturated_ticks;
+    bool     streaming;         /* the last JOINT_TARGET was STREAM */
+    uint8_t  stream_seq;
+    uint32_t ticks_since_stream;
     /* control */
     int32_t  q_sp_rad_q28[3];
     fw_traj_t traj;             /* joint move, or the path parameter of a line */
@@ -132,6 +165,7 @@ typedef struct {
     int32_t  tau_nm_q16[3];
     uint32_t steps;             /* control steps run */
     uint32_t ticks;             /* timer ticks (real time) or steps (lockstep) */
+    uint32_t status_count;      /* heartbeats sent: selects the FW_COUNTERS page */
     /* goal */
     bool     goal_active;
     uint8_t  goal_id;
@@ -147,7 +181,7 @@ typedef struct {
     fw_can_frame_t last_torque;
 } fw_ctrl_t;
 
-#define FW_OUTBOX_MAX 8
+#define FW_OUTBOX_MAX 12
 typedef struct {
     fw_can_frame_t frame[FW_OUTBOX_MAX];
     uint8_t count;
@@ -158,6 +192,10 @@ void fw_ctrl_init(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c);
 /* Hands in one received frame; frames to send are appended to out. */
 void fw_ctrl_on_frame(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
                       const fw_can_frame_t *f, fw_outbox_t *out);
+
+/* The port got something off the bus that is not a CAN frame at all (an
+ * undecodable datagram): counted as received and rejected (bad_format). */
+void fw_ctrl_count_undecodable(fw_ctrl_t *c);
 
 /* One timer tick (rate_hz). Runs a control step in real time mode. */
 void fw_ctrl_tick(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out);

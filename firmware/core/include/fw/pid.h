@@ -61,7 +61,8 @@ int32_t fw_pid_step(const fw_pid_cfg_t *cfg, fw_pid_state_t *st,
                     int32_t set_point_rad_q28, int32_t position_rad_q28,
                     int32_t ff_nm_q16, uint32_t rate_hz);
 
-/* The low-pass factor for a derivative cut-off of cutoff_hz at rate_hz:
+/* The low-pass factor for a derivative cut-off of cutoff_hz at rate_hz (a
+ * cut-off above rate_hz counts as rate_hz):
  * alpha = w/(1+w) with w = 2*pi*fc/rate (backward Euler). cutoff_hz 0: none. */
 int32_t fw_pid_alpha_q16(uint32_t cutoff_hz, uint32_t rate_hz);
 

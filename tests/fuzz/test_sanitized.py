@@ -1,0 +1,42 @@
+"""Issue 5 item 5: the core's host unit tests under
+-fsanitize=address,undefined -fno-sanitize-recover=all
+(tests/csan/test_core_sanitized.c, built by `make -s sanitize-test`).
+
+Pass criteria: the program runs to its end ("1..N") with no sanitizer report
+on stderr (any undefined behaviour or bad memory access aborts it with
+one), and every test case in it passes (exit status 0)."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+
+import pytest
+
+from fuzz_helpers import BUILD, ROOT
+
+BINARY = BUILD / "csan" / "test_core_sanitized"
+REPORT = re.compile(r"runtime error|AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer")
+
+
+@pytest.fixture(scope="module")
+def run():
+    r = subprocess.run(["make", "-s", "sanitize-test"], cwd=ROOT, capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.fail(f"make sanitize-test failed:\n{r.stdout}{r.stderr}")
+    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0",
+               UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
+    return subprocess.run([str(BINARY)], capture_output=True, text=True, timeout=600, env=env)
+
+
+def test_no_sanitizer_report(run):
+    reports = [line for line in run.stderr.splitlines() if REPORT.search(line)]
+    assert not reports, "sanitizer report:\n" + run.stderr[-4000:]
+    assert re.search(r"^1\.\.\d+$", run.stdout, re.M), \
+        f"the program did not run to its end (status {run.returncode}):\n{run.stdout[-2000:]}"
+
+
+def test_every_case_passes(run):
+    failed = [line for line in run.stdout.splitlines() if line.startswith(("not ok", "#   "))]
+    assert run.returncode == 0 and not failed, "\n".join(failed) or run.stderr[-2000:]
