@@ -118,6 +118,33 @@ def send_goal(bus: can.BusABC, node: int, xyz, *, goal_id: int, branch: str = "n
     return waiter
 
 
+COUNTER_NAMES = {"FC_RX": "frames_rx", "FC_REJECTED": "frames_rejected",
+                 "FC_BAD_LENGTH": "bad_length", "FC_UNKNOWN_ID": "unknown_id",
+                 "FC_BAD_FORMAT": "bad_format", "FC_BAD_VALUE": "bad_value",
+                 "FC_WRONG_STATE": "wrong_state", "FC_BAD_SEQUENCE": "bad_sequence",
+                 "FC_ENCODER_LOST": "encoder_lost", "FC_DEADLINE_MISSES": "deadline_misses",
+                 "FC_FAULTS": "faults"}
+
+
+def read_counters(bus: can.BusABC, node: int, timeout_s: float = 2.0) -> dict | None:
+    """All four FW_COUNTERS pages (one comes with each heartbeat), merged."""
+    pages: dict[int, dict] = {}
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and len(pages) < 4:
+        rx = bus.recv(timeout=max(0.0, min(0.2, deadline - time.monotonic())))
+        d = decode(rx, node) if rx is not None else None
+        if d and d[0] == "FW_COUNTERS":
+            pages[int(d[1]["FC_PAGE"])] = d[1]
+    if len(pages) < 4:
+        return None
+    out = {}
+    for page in pages.values():
+        for k, v in page.items():
+            if k in COUNTER_NAMES:
+                out[COUNTER_NAMES[k]] = int(v)
+    return out
+
+
 def read_status(bus: can.BusABC, node: int, timeout_s: float = 1.0) -> dict | None:
     """The next FW_STATUS heartbeat of a node, decoded, or None."""
     deadline = time.monotonic() + timeout_s

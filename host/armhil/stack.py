@@ -107,7 +107,8 @@ def _die_with_parent():
 class Stack:
     def __init__(self, *, lockstep: bool, gains: str = "default", payload: float | None = None,
                  interface: str | None = None, channel: str | None = None, node: int | None = None,
-                 log_dir: Path | None = None, allow_real_network: bool = False):
+                 log_dir: Path | None = None, allow_real_network: bool = False,
+                 plant_extra: list[str] | None = None, firmware_extra: list[str] | None = None):
         self.interface, self.channel = resolve(interface, channel)
         self.node = int(config.bus().get("node", 1)) if node is None else node
         self.lockstep = lockstep
@@ -119,6 +120,8 @@ class Stack:
         self.allow = allow_real_network
         self.log_dir = Path(log_dir or ROOT / ".run")
         self.procs: dict[str, subprocess.Popen] = {}
+        self.plant_extra = list(plant_extra or [])       # e.g. fault injection flags
+        self.firmware_extra = list(firmware_extra or [])
 
     def start(self, bus: can.BusABC, timeout_s: float = 60.0, enable: bool = True):
         """Start plant and firmware; enable the firmware once it reports IDLE
@@ -126,10 +129,10 @@ class Stack:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         cmds = {
             "plant": plant_cmd(self.interface, self.channel, self.node, self.lockstep,
-                               self.payload, self.allow),
+                               self.payload, self.allow) + self.plant_extra,
             "firmware": firmware_cmd(self.interface, self.channel, self.node, self.lockstep,
                                      self.gains, self.robot, self.rates, self.allow,
-                                     self.payload),
+                                     self.payload) + self.firmware_extra,
         }
         for name, cmd in cmds.items():
             log = open(self.log_dir / f"{name}.log", "w")

@@ -17,18 +17,28 @@ def add_subparser(subparsers):
 
 
 def _do_status(args) -> int:
-    from ..client import read_status
+    from ..client import read_counters, read_status
 
     node = resolve_node(args)
     with open_bus(args) as bus:
         s = read_status(bus, node, args.timeout)
+        counters = read_counters(bus, node, max(args.timeout, 0.5)) if s else None
     if s is None:
         print(f"armctl status: no heartbeat from node {node} within {args.timeout:g} s")
         return 1
+    if counters:
+        s.update(counters)   # full-width counters by cause replace the heartbeat's short ones
     if args.json:
         print(json.dumps(s))
-    else:
-        print(f"node {node}: {s['state']} ({s['mode']}), fault {s['fault']}")
-        print(f"  frames received {s['frames_rx']}, rejected {s['frames_rejected']}, "
-              f"encoder frames lost {s['encoder_lost']}, deadline misses {s['deadline_misses']}")
+        return 0
+    print(f"node {node}: {s['state']} ({s['mode']}), fault {s['fault']}")
+    print(f"  frames received {s['frames_rx']}, rejected {s['frames_rejected']}")
+    if counters:
+        print("  rejected by cause: "
+              f"wrong length {s['bad_length']}, unknown id {s['unknown_id']}, "
+              f"bad format (extended/RTR/FD/error) {s['bad_format']}, bad value {s['bad_value']}, "
+              f"not allowed in this state {s['wrong_state']}, "
+              f"repeated/stale/out of order {s['bad_sequence']}")
+    print(f"  encoder frames lost {s['encoder_lost']}, deadline misses {s['deadline_misses']}"
+          + (f", faults raised {s['faults']}" if counters else ""))
     return 0
