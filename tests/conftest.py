@@ -27,6 +27,32 @@ def bus_channel():
     """A fresh multicast group per test, so tests cannot hear each other."""
     if os.environ.get("ARMHIL_NETNS") != "1" and not (Path("/sys/class/net/vcan0")).exists():
         pytest.fail("bus tests must run inside scripts/armhil-ns (use `make test`)")
-    if os.environ.get("ARMHIL_INTERFACE", "udp_multicast") == "udp_multicast":
+    default = "socketcan" if Path("/sys/class/net/vcan0").exists() else "udp_multicast"
+    if os.environ.get("ARMHIL_INTERFACE", default) == "udp_multicast":
         return "udp_multicast", f"239.74.{random.randint(0, 255)}.{random.randint(1, 254)}"
     return "socketcan", "vcan0"
+
+
+@pytest.fixture
+def make_stack(bus_channel, tmp_path):
+    """A factory of firmware + plant stacks, each on a fresh multicast group
+    (or vcan0), with a host bus on it; everything is stopped afterwards."""
+    from armhil.bus import open_bus
+    from armhil.stack import Stack
+
+    made = []
+
+    def make(**kw):
+        interface, channel = bus_channel
+        if made and interface == "udp_multicast":
+            channel = f"239.74.{random.randint(0, 255)}.{random.randint(1, 254)}"
+        stack = Stack(interface=interface, channel=channel, log_dir=tmp_path, **kw)
+        bus = open_bus(stack.interface, stack.channel)
+        made.append((stack, bus))
+        stack.start(bus)
+        return stack, bus
+
+    yield make
+    for stack, bus in made:
+        stack.stop()
+        bus.shutdown()

@@ -100,7 +100,7 @@ def open_bus(interface: str | None = None, channel: str | None = None,
         bus = can.Bus(interface=interface, channel=channel, **kwargs)
     except (can.CanError, OSError) as e:
         raise ArmhilError(f"cannot open {interface} bus on {channel}: {e}") from None
-    if interface == "udp_multicast":
+    if interface in ("udp_multicast", "socketcan"):
         enlarge_rx_buffer(bus)
     return bus
 
@@ -108,9 +108,12 @@ def open_bus(interface: str | None = None, channel: str | None = None,
 def enlarge_rx_buffer(bus: can.BusABC, size: int = 8 << 20):
     """A Python reader of a lockstep bus (tens of thousands of frames a
     second) falls behind for moments; a big socket buffer keeps it from losing
-    frames meanwhile. python-can does not expose its udp_multicast socket,
-    hence the attribute walk; without it nothing happens."""
-    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    frames meanwhile (SocketCAN's default holds ~200 frames). python-can does
+    not expose its udp_multicast socket, hence the attribute walk; without a
+    socket nothing happens."""
+    sock = getattr(bus, "socket", None)                      # socketcan
+    if not isinstance(sock, socket.socket):
+        sock = getattr(getattr(bus, "_multicast", None), "_socket", None)  # udp_multicast
     if sock is None:
         return
     try:

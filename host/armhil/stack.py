@@ -25,7 +25,7 @@ from pathlib import Path
 import can
 
 from . import ROOT, ArmhilError, config
-from .bus import enlarge_rx_buffer, link_spec, open_bus, resolve
+from .bus import link_spec, open_bus, resolve
 from .client import GoalWaiter, goal_frame, read_status, send_command
 from .geometry import expected_reachable
 from .protocol import decode
@@ -255,7 +255,6 @@ def cmd_demo(args) -> int:
     from .trace import Recorder
 
     bus = open_bus(stack.interface, stack.channel, allow_real_network=args.allow_real_network)
-    enlarge_rx_buffer(bus)
     recorder = Recorder(rrd)
     rows = []
     try:
@@ -293,7 +292,6 @@ def cmd_run(args) -> int:
     from .trace import Recorder
 
     bus = open_bus(stack.interface, stack.channel, allow_real_network=args.allow_real_network)
-    enlarge_rx_buffer(bus)
     recorder = Recorder(rrd, flush_every=500)
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))

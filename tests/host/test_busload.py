@@ -344,20 +344,8 @@ def test_cli_errors_and_limit():
 # ---- measured load on a running real-time stack ------------------------------------
 
 @pytest.fixture
-def realtime_stack(bus_channel, tmp_path):
-    from armhil.bus import open_bus
-    from armhil.stack import Stack, enlarge_rx_buffer
-
-    interface, channel = bus_channel
-    stack = Stack(lockstep=False, interface=interface, channel=channel, log_dir=tmp_path)
-    bus = open_bus(interface, channel)
-    enlarge_rx_buffer(bus)
-    try:
-        stack.start(bus)
-        yield stack, bus
-    finally:
-        stack.stop()
-        bus.shutdown()
+def realtime_stack(make_stack):
+    return make_stack(lockstep=False)
 
 
 def check_measured(measured: dict, computed_percent: float, slack: float):

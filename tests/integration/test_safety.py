@@ -16,29 +16,12 @@ from armhil.bus import open_bus
 from armhil.client import (GoalWaiter, goal_frame, joint_target_frame, read_counters,
                            read_status, send_command, send_estop, set_param)
 from armhil.protocol import decode, encode
-from armhil.stack import Stack, firmware_cmd
+from armhil.stack import firmware_cmd
 from armhil.trace import TickClock
 
 
 def channel():
     return f"239.74.{random.randint(0, 255)}.{random.randint(1, 254)}"
-
-
-@pytest.fixture
-def make_stack(bus_channel, tmp_path):
-    made = []
-
-    def make(**kw):
-        interface, _ = bus_channel
-        s = Stack(interface=interface, channel=channel(), log_dir=tmp_path, **kw)
-        bus = open_bus(s.interface, s.channel)
-        made.append((s, bus))
-        s.start(bus)
-        return s, bus
-    yield make
-    for s, bus in made:
-        s.stop()
-        bus.shutdown()
 
 
 def frames(bus, node, until, wall_s=60.0):
@@ -69,8 +52,13 @@ def test_encoder_stop_faults_within_20ms_and_a_tick(make_stack):
     stack, bus = make_stack(lockstep=False, plant_extra=["--stop-encoder", "6.0:7.0"])
     seen = frames(bus, stack.node, lambda n, s: n == "FW_STATUS" and int(s["FS_STATE"]) == 3,
                   wall_s=30)
+    # Torque frames echo the tick of the encoder frame they used, so the
+    # frames computed after the last encoder frame are those echoing its tick
+    # (the host's view of the order of two senders' frames may differ by one).
     last_enc = max(i for i, (n, _) in enumerate(seen) if n == "ENCODER_FEEDBACK")
-    after = [s for n, s in seen[last_enc + 1:] if n == "TORQUE_SETPOINT"]
+    last_tick = int(seen[last_enc][1]["ENC_TICK"])
+    after = [s for n, s in seen[last_enc - 10:]
+             if n == "TORQUE_SETPOINT" and int(s["TQ_TICK"]) == last_tick]
     first_brake = next(k for k, s in enumerate(after) if s["TQ_BRAKE"] == 1)
     print(f"brake in torque frame {first_brake + 1} after the last encoder frame")
     assert first_brake + 1 <= 21

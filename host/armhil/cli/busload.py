@@ -69,9 +69,7 @@ def _do_busload(args) -> int:
 
     measured = None
     if args.measure is not None:
-        from ..stack import enlarge_rx_buffer
         with open_bus(args) as bus:
-            enlarge_rx_buffer(bus)
             measured = measure(bus, args.measure, args.bitrate, node=args.node)
 
     if args.json:
