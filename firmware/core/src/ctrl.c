@@ -292,7 +292,10 @@ static bool next_set_point(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c)
         memcpy(c->q_sp_rad_q28, q, sizeof q);
     }
     if (!moving) {
+        /* the line is done: from now on hold its end (the path parameter
+         * must not become a joint set point) */
         c->line = false;
+        fw_traj_start(&c->traj, c->q_sp_rad_q28, c->q_sp_rad_q28, 0);
     }
     return moving;
 }

@@ -20,6 +20,8 @@ def add_subparser(subparsers):
     p.add_argument("--wait", action="store_true", help="wait until the goal is reached or aborted")
     p.add_argument("--branch", choices=["nearest", "a", "b"], default="nearest",
                    help="IK branch: nearest to the current pose, elbow A (q2<=0) or B (q2>=0)")
+    p.add_argument("--line", action="store_true",
+                   help="move along a straight Cartesian line (IK every tick)")
     p.add_argument("--move-time", type=finite_float, default=0.0, metavar="S",
                    help="move duration in s, 0..6.3 (default 0: from the speed limit)")
     p.add_argument("--timeout", type=finite_float, default=15.0, metavar="S",
@@ -50,7 +52,8 @@ def _do_goal(args) -> int:
 
     with open_bus(args) as bus:
         w = send_goal(bus, node, xyz, goal_id=goal_id, branch=args.branch,
-                      move_time_s=args.move_time, wait=args.wait, timeout_s=args.timeout,
+                      move_time_s=args.move_time, line=args.line, wait=args.wait,
+                      timeout_s=args.timeout,
                       on_event=show)
     last = w.events[-1] if w.events else None
     if args.json:
