@@ -47,6 +47,7 @@ def firmware_cmd(interface: str, channel: str, node: int, lockstep: bool, gains:
            "--effort", csv3(robot_cfg["limits"]["effort_nm"]),
            "--max-speed", repr(float(m["max_joint_speed_rad_s"])),
            "--min-move-time", repr(float(m["min_move_time_s"])),
+           "--max-accel", repr(float(m.get("max_joint_accel_rad_s2", 0.0))),
            "--reach-tol", repr(float(m["reach_tolerance_m"])),
            "--settle-ticks", str(m["settle_ticks"]), "--goal-timeout", repr(float(m["goal_timeout_s"])),
            "--trace-divider", str(rates_cfg["trace_divider"]),

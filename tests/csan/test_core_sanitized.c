@@ -625,9 +625,9 @@ static void test_traj_and_grav_extremes(void)
         const int32_t q1[3] = {edge_i32[N_EDGE - 1 - a], edge_i32[a], INT32_MIN};
         for (unsigned v = 0; v < 5u; v++) {
             static const int32_t vmax[5] = {INT32_MIN, 0, 1, 65536, INT32_MAX};
-            const uint32_t n = fw_traj_ticks_for(q0, q1, vmax[v], 7, 1000000);
+            const uint32_t n = fw_traj_ticks_for(q0, q1, vmax[v], vmax[v], 7, 1000000);
             CHECK(n >= 7u);
-            (void)fw_traj_ticks_for(q0, q1, vmax[v], UINT32_MAX, 1);
+            (void)fw_traj_ticks_for(q0, q1, vmax[v], 1, UINT32_MAX, 1);
         }
         for (unsigned t = 0; t < sizeof ticks / sizeof ticks[0]; t++) {
             fw_traj_t tr;

@@ -468,7 +468,7 @@ static void on_goal(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_frame_t
     end_goal(cfg, c, out, FW_GOAL_ABORTED, 0, c->goal_elapsed); /* superseded */
     const uint32_t ticks = m.goal_move_time != 0
         ? m.goal_move_time * cfg->rate_hz / 5u
-        : fw_traj_ticks_for(c->q_sp_rad_q28, q, c->prm.max_speed_rad_s_q16,
+        : fw_traj_ticks_for(c->q_sp_rad_q28, q, c->prm.max_speed_rad_s_q16, cfg->max_accel_rad_s2_q16,
                             cfg->min_move_ticks, cfg->rate_hz);
     if (m.goal_line) {
         static const int32_t s0[3] = {0, 0, 0};
@@ -528,7 +528,7 @@ static void on_joint_target(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can
     c->line = false;
     if (m.jt_mode == 0u) {
         fw_traj_start(&c->traj, c->q_sp_rad_q28, q,
-                      fw_traj_ticks_for(c->q_sp_rad_q28, q, c->prm.max_speed_rad_s_q16,
+                      fw_traj_ticks_for(c->q_sp_rad_q28, q, c->prm.max_speed_rad_s_q16, cfg->max_accel_rad_s2_q16,
                                         cfg->min_move_ticks, cfg->rate_hz));
     } else {
         /* step or streamed set point: jump there now */

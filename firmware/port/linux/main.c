@@ -114,6 +114,7 @@ static void usage(FILE *to)
           "  --gravity-comp          gravity feed-forward on at start\n"
           "  --max-speed V           joint speed for automatic move times, rad/s (1.5)\n"
           "  --min-move-time S       shortest move, s (0.5)\n"
+          "  --max-accel A           joint acceleration of moves, rad/s^2, 0 none (5)\n"
           "  --reach-tol M           goal reached within this distance, m (0.002)\n"
           "  --settle-ticks N        ...for N consecutive ticks (50)\n"
           "  --goal-timeout S        abort a goal after S seconds (10)\n"
@@ -137,6 +138,7 @@ int main(int argc, char **argv)
     double links[3] = {1, 1, 1}, jmin[3] = {-3.1415, -3.1415, -3.1415},
            jmax[3] = {3.1415, 3.1415, 3.1415}, effort[3] = {3000, 3000, 3000};
     double gains[3][4] = {{2500, 500, 800, 200}, {6000, 2000, 1000, 200}, {3000, 1000, 800, 200}};
+    double max_accel = 5.0;
     double floor_z = -10, max_speed = 1.5, min_move = 0.5, reach_tol = 0.002, goal_timeout = 10;
     double rate = 1000, node = 1, settle = 50, trace_div = 2, status_hz = 10, enc_timeout_ms = 20;
     double d_filter_hz = 0, masses[3] = {0.5, 0.5, 0.5}, casing = 0.001, payload = 0.01;
@@ -147,7 +149,7 @@ int main(int argc, char **argv)
     enum { O_CAN = 256, O_ALLOW, O_NODE, O_LOCK, O_RATE, O_LINKS, O_JMIN, O_JMAX, O_FLOOR,
            O_GAINS, O_EFFORT, O_SPEED, O_MINMOVE, O_TOL, O_SETTLE, O_GTO, O_TRACE, O_STATUS,
            O_ENCTO, O_QUIET, O_HELP, O_DFILT, O_DMEAS, O_MASSES, O_CASING, O_PAYLOAD, O_GRAV,
-           O_EJUMP, O_ESTALE, O_FE, O_FEMS, O_JLM, O_SATMS, O_HOSTTO };
+           O_EJUMP, O_ESTALE, O_FE, O_FEMS, O_JLM, O_SATMS, O_HOSTTO, O_ACCEL };
     static const struct option opts[] = {
         {"can", required_argument, 0, O_CAN}, {"allow-real-network", no_argument, 0, O_ALLOW},
         {"node", required_argument, 0, O_NODE}, {"lockstep", no_argument, 0, O_LOCK},
@@ -165,6 +167,7 @@ int main(int argc, char **argv)
         {"d-on-measurement", no_argument, 0, O_DMEAS},
         {"masses", required_argument, 0, O_MASSES}, {"casing-mass", required_argument, 0, O_CASING},
         {"payload", required_argument, 0, O_PAYLOAD}, {"gravity-comp", no_argument, 0, O_GRAV},
+        {"max-accel", required_argument, 0, O_ACCEL},
         {"encoder-jump", required_argument, 0, O_EJUMP},
         {"encoder-stale", required_argument, 0, O_ESTALE},
         {"following-error", required_argument, 0, O_FE},
@@ -214,6 +217,7 @@ int main(int argc, char **argv)
         case O_CASING: casing = parse_num(optarg, "--casing-mass"); break;
         case O_PAYLOAD: payload = parse_num(optarg, "--payload"); break;
         case O_GRAV: grav_comp = true; break;
+        case O_ACCEL: max_accel = parse_num(optarg, "--max-accel"); break;
         case O_EJUMP: enc_jump = parse_num(optarg, "--encoder-jump"); break;
         case O_ESTALE: enc_stale = parse_num(optarg, "--encoder-stale"); break;
         case O_FE: fe = parse_num(optarg, "--following-error"); break;
@@ -282,6 +286,10 @@ int main(int argc, char **argv)
         cfg.params.pid[j].d_alpha_q16 = fw_pid_alpha_q16(cfg.params.d_filter_hz[j], cfg.rate_hz);
     }
     cfg.min_move_ticks = to_count(min_move * rate, "--min-move-time");
+    if (max_accel < 0 || max_accel > 1000) {
+        die("%s", "--max-accel must be 0..1000 rad/s^2");
+    }
+    cfg.max_accel_rad_s2_q16 = to_q(max_accel, 16, "--max-accel");
     cfg.reach_tol_m_q24 = to_q(reach_tol, 24, "--reach-tol");
     cfg.settle_ticks = to_count(settle, "--settle-ticks");
     cfg.goal_timeout_ticks = to_count(goal_timeout * rate, "--goal-timeout");

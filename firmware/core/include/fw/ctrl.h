@@ -106,6 +106,7 @@ typedef struct {
     uint8_t  node_id;               /* 0..15, low bits of every arbitration id */
     bool     lockstep;
     uint32_t min_move_ticks;
+    int32_t  max_accel_rad_s2_q16;  /* joint acceleration limit of moves; <= 0: none */
     int32_t  reach_tol_m_q24;       /* goal reached inside this distance... */
     uint32_t settle_ticks;          /* ...for this many consecutive ticks */
     uint32_t goal_timeout_ticks;    /* after acceptance; then ABORTED */

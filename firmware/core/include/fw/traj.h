@@ -19,12 +19,15 @@ typedef struct {
     uint32_t elapsed;   /* ticks sampled so far */
 } fw_traj_t;
 
-/* Duration in ticks for a move: max(min_ticks, 1.875*max|dq|/v_max).
- * v_max_rad_s_q16 > 0, rate_hz > 0. */
+/* Duration in ticks for a move within a speed and an acceleration limit:
+ * max(min_ticks, 1.875*dq/v_max, sqrt(5.7735*dq/a_max)), dq the largest
+ * joint change (a quintic's peak speed is 1.875 dq/T, its peak acceleration
+ * 5.7735 dq/T^2). v_max_rad_s_q16 > 0; a_max_rad_s2_q16 <= 0: no acceleration
+ * limit; rate_hz > 0. */
 uint32_t fw_traj_ticks_for(const int32_t q_start_rad_q28[3],
                            const int32_t q_end_rad_q28[3],
-                           int32_t v_max_rad_s_q16, uint32_t min_ticks,
-                           uint32_t rate_hz);
+                           int32_t v_max_rad_s_q16, int32_t a_max_rad_s2_q16,
+                           uint32_t min_ticks, uint32_t rate_hz);
 
 void fw_traj_start(fw_traj_t *t, const int32_t q_start_rad_q28[3],
                    const int32_t q_end_rad_q28[3], uint32_t ticks);
