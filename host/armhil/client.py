@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import can
 
 from . import ArmhilError
-from .protocol import db, decode, encode
+from .protocol import db, encode, frames
 
 STATUS_NAMES = {0: "none", 1: "accepted", 2: "rejected", 3: "reached", 4: "aborted"}
 STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ENABLED", 3: "FAULT", 4: "ESTOP"}
@@ -100,14 +100,7 @@ def send_goal(bus: can.BusABC, node: int, xyz, *, goal_id: int, branch: str = "n
     msg = goal_frame(node, goal_id, xyz, branch, move_time_s, line)
     waiter = GoalWaiter(goal_id)
     bus.send(msg)
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=min(0.1, max(0.0, deadline - time.monotonic())))
-        if rx is None:
-            continue
-        d = decode(rx, node)
-        if d is None:
-            continue
+    for d in frames(bus, node, timeout_s):
         ev = waiter.feed(*d)
         if ev is None:
             continue
@@ -129,12 +122,11 @@ COUNTER_NAMES = {"FC_RX": "frames_rx", "FC_REJECTED": "frames_rejected",
 def read_counters(bus: can.BusABC, node: int, timeout_s: float = 2.0) -> dict | None:
     """All four FW_COUNTERS pages (one comes with each heartbeat), merged."""
     pages: dict[int, dict] = {}
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and len(pages) < 4:
-        rx = bus.recv(timeout=max(0.0, min(0.2, deadline - time.monotonic())))
-        d = decode(rx, node) if rx is not None else None
-        if d and d[0] == "FW_COUNTERS":
-            pages[int(d[1]["FC_PAGE"])] = d[1]
+    for name, sig in frames(bus, node, timeout_s):
+        if name == "FW_COUNTERS":
+            pages[int(sig["FC_PAGE"])] = sig
+            if len(pages) == 4:
+                break
     if len(pages) < 4:
         return None
     out = {}
@@ -147,14 +139,8 @@ def read_counters(bus: can.BusABC, node: int, timeout_s: float = 2.0) -> dict | 
 
 def read_status(bus: can.BusABC, node: int, timeout_s: float = 1.0) -> dict | None:
     """The next FW_STATUS heartbeat of a node, decoded, or None."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=max(0.0, deadline - time.monotonic()))
-        if rx is None:
-            break
-        d = decode(rx, node)
-        if d and d[0] == "FW_STATUS":
-            s = d[1]
+    for name, s in frames(bus, node, timeout_s):
+        if name == "FW_STATUS":
             return {
                 "state": STATE_NAMES.get(int(s["FS_STATE"]), str(s["FS_STATE"])),
                 "mode": "lockstep" if int(s["FS_MODE"]) == 1 else "realtime",
@@ -179,15 +165,7 @@ PARAM_VALUE_MAX = (2**32 - 1) / 65536
 
 
 def _await(bus: can.BusABC, node: int, name: str, match, timeout_s: float):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=max(0.0, min(0.1, deadline - time.monotonic())))
-        if rx is None:
-            continue
-        d = decode(rx, node)
-        if d and d[0] == name and match(d[1]):
-            return d[1]
-    return None
+    return next((s for n, s in frames(bus, node, timeout_s) if n == name and match(s)), None)
 
 
 def send_command(bus: can.BusABC, node: int, command: str, seq: int = 0,

@@ -5,6 +5,8 @@ Arbitration id = base id (as in the DBC) | node id (low 4 bits).
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterator
 from functools import lru_cache
 
 import can
@@ -50,3 +52,14 @@ def decode(msg: can.Message, node: int | None = None) -> tuple[str, dict] | None
     if len(msg.data) != m.length:
         return None
     return m.name, m.decode(bytes(msg.data), decode_choices=False, scaling=True)
+
+
+def frames(bus: can.BusABC, node: int | None, timeout_s: float,
+           poll_s: float = 0.1) -> Iterator[tuple[str, dict]]:
+    """The decoded frames of `node` (see decode) as they arrive, until
+    timeout_s of wall time has passed."""
+    deadline = time.monotonic() + timeout_s
+    while (left := deadline - time.monotonic()) > 0:
+        rx = bus.recv(timeout=min(poll_s, left))
+        if rx is not None and (d := decode(rx, node)) is not None:
+            yield d

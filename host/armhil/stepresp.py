@@ -8,7 +8,6 @@ the step-response metrics of armhil.metrics.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import can
@@ -17,7 +16,7 @@ import numpy as np
 from . import ArmhilError
 from .client import joint_target_frame, reason_name
 from .metrics import StepMetrics, step_metrics
-from .protocol import decode
+from .protocol import frames
 from .trace import DT_S, TickClock
 
 JT_ID_BASE = 224
@@ -39,12 +38,9 @@ class StepResult:
 
 
 def current_set_point(bus: can.BusABC, node: int, timeout_s: float = 5.0) -> list[float]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=0.2)
-        d = decode(rx, node) if rx is not None else None
-        if d and d[0] == "SETPOINT_TRACE":
-            return [d[1][f"SP_Q{j}"] for j in range(3)]
+    for name, sig in frames(bus, node, timeout_s):
+        if name == "SETPOINT_TRACE":
+            return [sig[f"SP_Q{j}"] for j in range(3)]
     raise ArmhilError(f"no SETPOINT_TRACE from node {node} within {timeout_s:g} s "
                       "(is the firmware enabled and tracing?)")
 
@@ -67,15 +63,8 @@ def run_step(bus: can.BusABC, node: int, joint: int, amplitude: float, duration_
     t_step = None
     last_meas = None
     end_step = None
-    deadline = time.monotonic() + wall_timeout_s
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=0.5)
-        if rx is None:
-            continue
-        d = decode(rx, node)
-        if d is None:
-            continue
-        name, sig = d
+    done = False
+    for name, sig in frames(bus, node, wall_timeout_s, poll_s=0.5):
         if on_sample:
             on_sample(name, sig)
         if name == "GOAL_STATUS" and int(sig["GS_GOAL_ID"]) == JT_ID_BASE + seq \
@@ -85,6 +74,7 @@ def run_step(bus: can.BusABC, node: int, joint: int, amplitude: float, duration_
             step_no = clock.on_encoder(int(sig["ENC_TICK"]))
             last_meas = sig[f"ENC_Q{joint}"]
             if end_step is not None and step_no >= end_step:
+                done = True
                 break
         elif name == "TORQUE_SETPOINT" and t_step is not None:
             tau.append(sig[f"TQ_TAU{joint}"])
@@ -98,7 +88,7 @@ def run_step(bus: can.BusABC, node: int, joint: int, amplitude: float, duration_
                 t.append(step_no * DT_S)
                 sp.append(v)
                 meas.append(last_meas)
-    else:
+    if not done:
         raise ArmhilError(f"step not traced within {wall_timeout_s:g} s of wall time")
     if t_step is None or len(t) < 10:
         raise ArmhilError("the firmware never traced the stepped set point")

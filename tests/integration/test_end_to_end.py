@@ -7,23 +7,15 @@ import subprocess
 import sys
 
 from armhil.client import GoalWaiter, goal_frame
-from armhil.protocol import decode
+from armhil.protocol import frames
 
 from armhil import ROOT
 
 
-def pump(bus, node, until, max_frames=2_000_000, wall_s=120.0):
+def pump(bus, node, until, wall_s=120.0):
     """Read frames until until(name, sig) returns True; returns the frames seen."""
-    import time
     seen = []
-    deadline = time.monotonic() + wall_s
-    while time.monotonic() < deadline and len(seen) < max_frames:
-        rx = bus.recv(timeout=0.5)
-        if rx is None:
-            continue
-        d = decode(rx, node)
-        if d is None:
-            continue
+    for d in frames(bus, node, wall_s, poll_s=0.5):
         seen.append(d)
         if until(*d):
             return seen
@@ -56,7 +48,7 @@ def test_unreachable_goal_is_rejected_and_the_arm_does_not_move(lockstep_stack):
     before = last(pump(bus, stack.node, lambda n, s: n == "FW_STATUS"), "ENCODER_FEEDBACK")
     w = GoalWaiter(9)
     bus.send(goal_frame(stack.node, 9, (3.0, 1.0, 1.0)))
-    seen = pump(bus, stack.node, lambda n, s: w.feed(n, s) is not None)
+    pump(bus, stack.node, lambda n, s: w.feed(n, s) is not None)
     assert w.final is not None and w.final.status == "rejected"
     assert w.final.reason == "outside_outer_shell"
     # one simulated second later the joints are where they were

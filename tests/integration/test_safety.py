@@ -3,12 +3,10 @@ joint, a plant restart. Each test states its pass criterion."""
 
 from __future__ import annotations
 
-import math
 import random
 import subprocess
 import time
 
-import can
 import pytest
 
 from armhil import config
@@ -16,6 +14,7 @@ from armhil.bus import open_bus
 from armhil.client import (GoalWaiter, goal_frame, joint_target_frame, read_counters,
                            read_status, send_command, send_estop, set_param)
 from armhil.protocol import decode, encode
+from armhil.protocol import frames as protocol_frames
 from armhil.stack import firmware_cmd
 from armhil.trace import TickClock
 
@@ -26,12 +25,7 @@ def channel():
 
 def frames(bus, node, until, wall_s=60.0):
     out = []
-    deadline = time.monotonic() + wall_s
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=0.5)
-        d = decode(rx, node) if rx is not None else None
-        if d is None:
-            continue
+    for d in protocol_frames(bus, node, wall_s, poll_s=0.5):
         out.append(d)
         if until(*d):
             return out
