@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import time
 
-from armhil.bus import open_bus
-from armhil.protocol import decode
+from armproto.bus import open_bus
+from armproto.dbc import decode
 from armhil.stack import Stack, read_goals, run_goal
 from armhil import ROOT
 

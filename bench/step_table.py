@@ -12,7 +12,7 @@ import argparse
 import json
 import time
 
-from armhil.bus import open_bus
+from armproto.bus import open_bus
 from armhil.client import send_command, set_param
 from armhil.stack import Stack
 from armhil.stepresp import run_step

@@ -19,8 +19,6 @@ from pathlib import Path
 import cantools
 
 ROOT = Path(__file__).resolve().parents[1]
-NODE_BITS = 4          # the node-id rule, as host/armhil/protocol.py and the firmware apply it
-NODE_MASK = (1 << NODE_BITS) - 1
 
 
 def cell(text) -> str:
@@ -102,22 +100,25 @@ def render(db, source: str, comment: str | None = None) -> str:
                 + ". Signals are little-endian (Intel) unless marked big-endian; "
                 "start bits are DBC start bits (the least significant bit for little-endian).", ""]
 
+    node_bits = int(db.dbc.attributes["NodeIdBits"].value)   # the DBC's node-id rule
+    node_mask = (1 << node_bits) - 1
     out += [
         "## Node ids",
         "",
-        f"Several arms share one bus. Each message has a **base id** (below, its low {NODE_BITS} bits "
+        f"Several arms share one bus. Each message has a **base id** (below, its low {node_bits} bits "
         "zero); on the wire",
         "",
-        "    arbitration id = base id | node id        (node id 0..15 in the low 4 bits)",
+        f"    arbitration id = base id | node id        (node id 0..{node_mask} in the low {node_bits} bits,"
+        " the DBC's network attribute NodeIdBits)",
         "",
         f"so `ENCODER_FEEDBACK` (base 0x010) of node 1 is 0x011, of node 2 is 0x012. A receiver "
-        f"takes the node from `id & 0x{NODE_MASK:X}` and the message from `id & ~0x{NODE_MASK:X}`. "
-        "Lower ids win arbitration, and because every base id is a multiple of 16 the node id "
+        f"takes the node from `id & 0x{node_mask:X}` and the message from `id & ~0x{node_mask:X}`. "
+        f"Lower ids win arbitration, and because every base id is a multiple of {node_mask + 1} the node id "
         "never reorders two messages: all nodes' e-stops come before any node's control-loop "
         "frames, those before any command, those before answers and telemetry.",
         "",
     ]
-    clash = [m.name for m in msgs if not m.is_extended_frame and m.frame_id & NODE_MASK]
+    clash = [m.name for m in msgs if not m.is_extended_frame and m.frame_id & node_mask]
     if clash:
         out += [f"**Warning**: base ids with node bits set: {', '.join(clash)}.", ""]
 

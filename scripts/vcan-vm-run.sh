@@ -4,7 +4,7 @@
 #
 # Makes a real vcan0 and checks the SocketCAN path end to end:
 #   vcan0     modprobe vcan, ip link add/up vcan0
-#   bus       armhil.bus picks socketcan:vcan0 by itself (no ARMHIL_* set)
+#   bus       armproto.bus picks socketcan:vcan0 by itself (no ARMHIL_* set)
 #   pytest    tests/port/test_can_link.py -k socketcan, round trip not skipped
 #   demo      python -m armhil.stack demo on vcan0, one reachable and one
 #             unreachable goal: reached / rejected, firmware and plant on
@@ -63,7 +63,7 @@ fi
 # --------------------------------------------------------------------- bus
 t0=$(date +%s)
 if out=$("$BIN/python" -c '
-from armhil.bus import link_spec, resolve
+from armproto.bus import link_spec, resolve
 i, c = resolve()
 print(f"resolve() = {i}:{c}, firmware --can {link_spec(i, c)}")
 raise SystemExit(0 if (i, c) == ("socketcan", "vcan0") else 1)' 2>&1); then

@@ -10,7 +10,7 @@ Modules (pybullet is imported only by `sim_bridge.plant`):
 - `sim_bridge.__main__`: the `armhil-plant` CLI (the only place a bus is opened).
 """
 
-from armhil import ArmhilError
+from armproto import ArmhilError
 
 
 class PlantError(ArmhilError):

@@ -4,7 +4,7 @@
                  [--payload KG] [--home Q0 Q1 Q2] [--duration S] [--robot PATH]
                  [--gui] [--quiet] [--stats-json PATH] [fault injection options]
 
-Bus defaults come from armhil.bus.resolve (environment, then configs/bus.toml);
+Bus defaults come from armproto.bus.resolve (environment, then configs/bus.toml);
 udp_multicast is refused while a non-loopback interface is up unless
 --allow-real-network. Runs until --duration simulated seconds, or SIGINT/SIGTERM,
 then closes the bus and exits 0. Prints one line at start (stdout) and,
@@ -20,8 +20,8 @@ import signal
 import sys
 import threading
 
-from armhil import ArmhilError, config
-from armhil import bus as armbus
+from armproto import ArmhilError, config
+from armproto import bus as armbus
 
 from . import faults
 
@@ -77,7 +77,7 @@ def _run(args) -> int:
     from .plant import Plant
 
     interface, channel = armbus.resolve(args.interface, args.channel)
-    from armhil import protocol
+    from armproto import dbc as protocol
 
     # The plant consumes TORQUE_SETPOINT only: on SocketCAN the kernel drops the
     # rest (python-can filters in user space on udp_multicast; same result).

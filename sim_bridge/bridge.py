@@ -54,17 +54,19 @@ from typing import Callable
 
 import can
 
-from armhil import protocol
+from armproto import dbc as protocol
+from armproto.ticks import TICK_MOD
 
 from .faults import FaultCounters, FaultSpec, FaultyBus, PlantFaults
 from .plant import Plant
 
 #: The DBC's ranges: values are clamped into them before encoding so a joint
 #: beyond +-4 rad (impossible inside the URDF's limits) cannot crash the loop.
-Q_MIN_RAD, Q_MAX_RAD = -4.0, 3.99998474121
-EE_MIN_M, EE_MAX_M = -5.24288, 5.24287
-TICK_MOD = 128
-EE_SEQ_MOD = 16
+Q_MIN_RAD = protocol.signal("ENCODER_FEEDBACK", "ENC_Q0").minimum
+Q_MAX_RAD = protocol.signal("ENCODER_FEEDBACK", "ENC_Q0").maximum
+EE_MIN_M = protocol.signal("PLANT_EE", "EE_X").minimum
+EE_MAX_M = protocol.signal("PLANT_EE", "EE_X").maximum
+EE_SEQ_MOD = 1 << protocol.signal("PLANT_EE", "EE_SEQ").length
 
 
 @dataclass

@@ -20,7 +20,7 @@ API (stable; other modules and tests rely on it)::
     plant.client_id, plant.body                  PyBullet handles (tests, tools)
     plant.close()                                (also a context manager)
 
-`robot_cfg` is the dict of configs/robot.toml (armhil.config.robot()).
+`robot_cfg` is the dict of configs/robot.toml (armproto.config.robot()).
 `payload_kg` replaces [mass] ee_mass_kg; `home` replaces [home] q_rad.
 
 Physics choices:
@@ -58,12 +58,12 @@ from typing import Any, Sequence
 
 import numpy as np
 import pybullet as p  # prints "pybullet build time: ..." on stderr at import
+from armproto.ticks import DT_S
 
 from . import PlantError
 from .urdf import JOINT_NAMES, TIP_LINK, VELOCITY_LIMIT_RAD_S, ArmParams, urdf_text
 
 GRAVITY_M_S2 = 9.81
-DT_S = 1e-3
 #: Force of the motor that blocks a stalled joint (N*m): a mechanical stop.
 STALL_FORCE_NM = 1e6
 

@@ -219,7 +219,7 @@ def main(argv=None) -> int:
     """`python -m sim_bridge.urdf [--robot PATH] [--payload KG]`: print the URDF."""
     import argparse
 
-    from armhil import config
+    from armproto import config
 
     ap = argparse.ArgumentParser(prog="python -m sim_bridge.urdf", description=main.__doc__)
     ap.add_argument("--robot", help="robot config (default configs/robot.toml)")

@@ -37,7 +37,7 @@ def bus_channel():
 def make_stack(bus_channel, tmp_path):
     """A factory of firmware + plant stacks, each on a fresh multicast group
     (or vcan0), with a host bus on it; everything is stopped afterwards."""
-    from armhil.bus import open_bus
+    from armproto.bus import open_bus
     from armhil.stack import Stack
 
     made = []

@@ -42,8 +42,8 @@ from functools import lru_cache
 
 import can
 
-from . import ArmhilError
-from .protocol import NODE_MASK, db
+from armproto import ArmhilError
+from armproto.dbc import NODE_MASK, db
 
 DEFAULT_BITRATE = 1_000_000
 TAIL_BITS = 13            # CRC delimiter 1 + ACK slot 1 + ACK delimiter 1 + EOF 7 + IFS 3

@@ -8,22 +8,24 @@ from dataclasses import dataclass
 
 import can
 
-from . import ArmhilError
-from .protocol import db, encode, frames
+from armproto import ArmhilError
+from armproto.dbc import codes, db, encode, frames, name_of, names
 
-STATUS_NAMES = {0: "none", 1: "accepted", 2: "rejected", 3: "reached", 4: "aborted"}
-STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ENABLED", 3: "FAULT", 4: "ESTOP"}
-BRANCHES = {"nearest": 0, "a": 1, "b": 2}
+# Every name below is the DBC's value table (dbc/arm.dbc), never a copy.
+STATUS_NAMES = {k: v.lower() for k, v in names("GOAL_STATUS", "GS_STATUS").items()}
+STATE_NAMES = names("FW_STATUS", "FS_STATE")
+#: armctl's branch words -> GOAL_BRANCH codes (nearest, elbow_a -> "a", elbow_b -> "b")
+BRANCHES = {k.removeprefix("elbow_"): v for k, v in codes("CART_GOAL", "GOAL_BRANCH").items()}
+#: JOINT_TARGET frames are answered with GOAL_STATUS ids from this base + JT_SEQ.
+JT_ID_BASE = int(db().dbc.attributes["JointTargetGoalIdBase"].value)
 
 
 def reason_name(code: int) -> str:
-    sig = db().get_message_by_name("GOAL_STATUS").get_signal_by_name("GS_REASON")
-    return str(sig.choices.get(code, f"REASON_{code}")).lower() if sig.choices else str(code)
+    return name_of("GOAL_STATUS", "GS_REASON", code).lower()
 
 
 def fault_name(code: int) -> str:
-    sig = db().get_message_by_name("FW_STATUS").get_signal_by_name("FS_FAULT")
-    return str(sig.choices.get(code, f"FAULT_{code}")) if sig.choices else str(code)
+    return name_of("FW_STATUS", "FS_FAULT", code)
 
 
 @dataclass
@@ -143,7 +145,7 @@ def read_status(bus: can.BusABC, node: int, timeout_s: float = 1.0) -> dict | No
         if name == "FW_STATUS":
             return {
                 "state": STATE_NAMES.get(int(s["FS_STATE"]), str(s["FS_STATE"])),
-                "mode": "lockstep" if int(s["FS_MODE"]) == 1 else "realtime",
+                "mode": name_of("FW_STATUS", "FS_MODE", s["FS_MODE"]).lower(),
                 "fault": fault_name(int(s["FS_FAULT"])),
                 "frames_rx": int(s["FS_FRAMES_RX"]),
                 "frames_rejected": int(s["FS_FRAMES_REJECTED"]),
@@ -155,12 +157,11 @@ def read_status(bus: can.BusABC, node: int, timeout_s: float = 1.0) -> dict | No
 
 # ---- commands and parameters ------------------------------------------------
 
-COMMANDS = {"enable": 1, "disable": 2, "clear": 3}
-PARAMS = {"p": 0, "i": 1, "d": 2, "i_clamp": 3, "effort_limit": 4, "d_filter_hz": 5,
-          "d_on_measurement": 6, "gravity_comp": 7, "payload_kg": 8, "max_speed": 9}
-PER_JOINT = {"p", "i", "d", "i_clamp", "effort_limit", "d_filter_hz", "d_on_measurement"}
-PARAM_RESULTS = {0: "ok", 1: "out_of_range", 2: "unknown_param", 3: "bad_joint", 4: "wrong_state"}
-CMD_RESULTS = {0: "ok", 1: "wrong_state", 2: "unknown_command"}
+COMMANDS = {("clear" if k == "clear_fault" else k): v
+            for k, v in codes("COMMAND", "CMD_CODE").items()}
+PARAMS = codes("PARAM_SET", "PS_PARAM")
+PARAM_RESULTS = {k: v.lower() for k, v in names("PARAM_ACK", "PA_RESULT").items()}
+CMD_RESULTS = {k: v.lower() for k, v in names("COMMAND_ACK", "CA_RESULT").items()}
 PARAM_VALUE_MAX = (2**32 - 1) / 65536
 
 
@@ -234,7 +235,7 @@ def get_param(bus: can.BusABC, node: int, joint: int, name: str, seq: int = 0,
 
 
 def joint_target_frame(node: int, q, mode: str = "move", seq: int = 0) -> can.Message:
-    modes = {"move": 0, "step": 1, "stream": 2}
+    modes = codes("JOINT_TARGET", "JT_MODE")
     for j, v in enumerate(q):
         if not math.isfinite(v) or abs(v) >= 4.0:
             raise ArmhilError(f"joint {j} target must be a finite angle within +-4 rad, got {v}")

@@ -22,7 +22,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from . import ROOT, ArmhilError
+from armproto import ROOT, ArmhilError
 
 Q28 = float(1 << 28)
 Q24 = float(1 << 24)
@@ -216,7 +216,7 @@ class Robot:
         """From the [geometry] table of configs/robot.toml (loaded when None);
         `links` overrides links_m (the command line's --links)."""
         if geometry is None:
-            from . import config
+            from armproto import config
 
             geometry = config.robot().get("geometry", {})
         try:

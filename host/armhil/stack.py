@@ -24,11 +24,11 @@ from pathlib import Path
 
 import can
 
-from . import ROOT, ArmhilError, config
-from .bus import link_spec, open_bus, resolve
+from armproto import ROOT, ArmhilError, config
+from armproto.bus import link_spec, open_bus, resolve
 from .client import GoalWaiter, goal_frame, read_status, send_command
 from .geometry import expected_reachable
-from .protocol import decode
+from armproto.dbc import decode
 
 FIRMWARE = ROOT / "build" / "armfw"
 

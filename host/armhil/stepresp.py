@@ -13,13 +13,11 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from . import ArmhilError
-from .client import joint_target_frame, reason_name
+from armproto import ArmhilError
+from .client import JT_ID_BASE, joint_target_frame, reason_name
 from .metrics import StepMetrics, step_metrics
-from .protocol import frames
-from .trace import DT_S, TickClock
-
-JT_ID_BASE = 224
+from armproto.dbc import frames
+from armproto.ticks import DT_S, TickClock
 
 
 @dataclass

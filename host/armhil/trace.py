@@ -13,31 +13,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-TICK_MOD = 128
-DT_S = 1e-3
-
-
-class TickClock:
-    """Unwraps the 7-bit encoder tick into a running physics step count."""
-
-    def __init__(self):
-        self.step = None
-        self.last = None
-
-    def on_encoder(self, tick: int) -> int:
-        if self.step is None:
-            self.step = 0
-        else:
-            self.step += (tick - self.last) % TICK_MOD
-        self.last = tick
-        return self.step
-
-    def place(self, tick: int) -> int | None:
-        """Step count of a tick seen in another frame (set point trace): the
-        latest step with that tick value, at or before the current step."""
-        if self.step is None:
-            return None
-        return self.step - ((self.last - tick) % TICK_MOD)
+from armproto.ticks import DT_S, TickClock
 
 
 class Recorder:

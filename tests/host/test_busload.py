@@ -20,12 +20,12 @@ import sys
 import can
 import pytest
 
-from armhil import ROOT, ArmhilError, config
+from armproto import ROOT, ArmhilError, config
 from armhil.busload import (computed_load, config_cycle_times, crc15, cycle_time_mismatches,
                             exact_worst_case_bits, format_table, frame_bit_sequence, frame_bits,
                             max_stuff_bits, measure, message_bits, stuff_bit_count,
                             worst_case_bits)
-from armhil.protocol import db
+from armproto.dbc import db
 
 RNG = random.Random(20240505)
 

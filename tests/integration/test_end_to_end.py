@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 from armhil.client import GoalWaiter, goal_frame
-from armhil.protocol import frames
+from armproto.dbc import frames
 
 from armhil import ROOT
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from armhil.client import get_param, joint_target_frame, read_status, set_param
-from armhil.protocol import decode, frame_id
-from armhil.trace import TickClock
+from armproto.dbc import decode, frame_id
+from armproto.ticks import TickClock
 
 
 def collect(bus, node, n_ticks, on_tick=None):
@@ -39,7 +39,7 @@ def collect(bus, node, n_ticks, on_tick=None):
 
 
 def param_frame(node, joint, param, value_q16, seq):
-    from armhil.protocol import encode
+    from armproto.dbc import encode
     return encode("PARAM_SET", node, PS_SEQ=seq, PS_JOINT=joint, PS_PARAM=param,
                   PS_VALUE=value_q16 / 65536)
 

@@ -85,7 +85,7 @@ def test_guard_refuses_and_nothing_leaves(veth_pair):
     assert "refusing udp_multicast" in fw.stderr and "va" in fw.stderr
     # so does the Python bus helper (armctl and the plant use it)
     py = subprocess.run(["ip", "netns", "exec", a, sys.executable, "-c",
-                         "from armhil.bus import open_bus; "
+                         "from armproto.bus import open_bus; "
                          f"open_bus('udp_multicast', '{group}').send(__import__('can').Message())"],
                         capture_output=True, text=True, timeout=60)
     assert py.returncode != 0 and "refusing udp_multicast" in py.stderr
@@ -102,7 +102,7 @@ def test_positive_control_a_leak_would_be_seen(veth_pair):
     obs = observe(b, group, port, 4.0)
     time.sleep(0.2)
     send = ("import can, time\n"
-            "from armhil.bus import open_bus\n"
+            "from armproto.bus import open_bus\n"
             f"bus = open_bus('udp_multicast', '{group}', allow_real_network=True, port={port})\n"
             "for _ in range(20):\n"
             "    bus.send(can.Message(arbitration_id=0x11, data=b'x', is_extended_id=False)); time.sleep(0.05)\n")

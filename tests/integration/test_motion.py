@@ -8,7 +8,7 @@ import numpy as np
 
 from armhil import ROOT
 from armhil.client import GoalWaiter, get_param, goal_frame
-from armhil.protocol import decode
+from armproto.dbc import decode
 
 SEED_YAML = """
 DESE3R:

@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from armhil import ROOT, config
+from armproto import ROOT, config
 
 DEMO_PATH = ROOT / "configs" / "demo_path.csv"
 

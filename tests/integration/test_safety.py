@@ -9,14 +9,14 @@ import time
 
 import pytest
 
-from armhil import config
-from armhil.bus import open_bus
+from armproto import config
+from armproto.bus import open_bus
 from armhil.client import (GoalWaiter, goal_frame, joint_target_frame, read_counters,
                            read_status, send_command, send_estop, set_param)
-from armhil.protocol import decode, encode
-from armhil.protocol import frames as protocol_frames
+from armproto.dbc import decode, encode
+from armproto.dbc import frames as protocol_frames
 from armhil.stack import firmware_cmd
-from armhil.trace import TickClock
+from armproto.ticks import TickClock
 
 
 def channel():

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from armhil.bus import open_bus
+from armproto.bus import open_bus
 from armhil.client import send_command, set_param
 from armhil.stack import Stack
 from armhil.stepresp import run_step

@@ -6,8 +6,8 @@ import random
 
 import pytest
 
-from armhil import ArmhilError, config
-from armhil import bus as armbus
+from armproto import ArmhilError, config
+from armproto import bus as armbus
 from plant_fakes import netns_isolated
 
 
@@ -42,7 +42,7 @@ def bus_factory(bus_channel):
         try:
             b = armbus.open_bus(interface, channel, **kwargs)
         except ArmhilError:
-            # armhil.bus checks /sys/class/net, which inside `unshare --net` can
+            # armproto.bus checks /sys/class/net, which inside `unshare --net` can
             # still list the host's interfaces; accept only after our own check.
             if interface != "udp_multicast" or not netns_isolated():
                 raise

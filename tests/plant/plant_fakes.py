@@ -6,7 +6,7 @@ import socket
 import threading
 import time
 
-from armhil import protocol
+from armproto import dbc as protocol
 
 NODE = 1
 TAU = [2.5, 30.0, 8.0]    # multiples of the wire's 0.1 N*m: applied exactly

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from armhil import bus as armbus
+from armproto import netguard
 from plant_fakes import FakeFirmware, netns_isolated
 
 
@@ -19,9 +19,9 @@ def plant_cmd(bus_factory, *extra):
     cmd = [sys.executable, "-m", "sim_bridge", "-i", bus_factory.interface, "-c", bus_factory.channel]
     if bus_factory.interface == "udp_multicast":
         cmd += ["--port", str(bus_factory.port)]
-        # armhil.bus reads /sys/class/net, which in `unshare --net` can still show
+        # armproto.bus reads /sys/class/net, which in `unshare --net` can still show
         # the host's interfaces; pass the override only once isolation is verified.
-        if armbus.interfaces_up_not_loopback() and netns_isolated():
+        if netguard.interfaces_up_not_loopback() and netns_isolated():
             cmd.append("--allow-real-network")
     return cmd + list(extra)
 

@@ -181,7 +181,7 @@ def test_stall_blocks_one_joint_and_survives_brake_cycles(robot_cfg):
 
 
 def test_encoder_codec_clamps_and_quantises():
-    from armhil import protocol
+    from armproto import dbc as protocol
     from sim_bridge.bridge import _Codec
 
     codec = _Codec(1)

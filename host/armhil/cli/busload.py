@@ -56,7 +56,7 @@ def add_subparser(subparsers):
 
 
 def _do_busload(args) -> int:
-    from .. import ArmhilError, config
+    from armproto import ArmhilError, config
     from ..busload import computed_load, cycle_time_mismatches, format_table, measure
 
     if args.measure is not None and not args.measure > 0:

@@ -7,7 +7,7 @@ import math
 import os
 import sys
 
-from .. import ArmhilError
+from armproto import ArmhilError
 
 
 class Parser(argparse.ArgumentParser):
@@ -60,10 +60,10 @@ def resolve_node(args) -> int:
             return node_id(env)
         except argparse.ArgumentTypeError as e:
             raise ArmhilError(f"ARMHIL_NODE: {e}") from None
-    from .. import config
+    from armproto import config
     return int(config.bus().get("node", 1))
 
 
 def open_bus(args):
-    from ..bus import open_bus as _open
+    from armproto.bus import open_bus as _open
     return _open(args.interface, args.channel, allow_real_network=args.allow_real_network)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import re
 
-from .. import ArmhilError, RejectedError, config
+from armproto import ArmhilError, RejectedError, config
 from .common import add_bus_options, finite_float, open_bus, resolve_node
 
 GAIN_NAMES = ("p", "i", "d", "i_clamp")

@@ -15,7 +15,7 @@ import json
 import re
 import sys
 
-from .. import ArmhilError
+from armproto import ArmhilError
 from .common import finite_float
 
 # argparse only takes "-1" and "-1.5" as negative numbers; the kinematics also

@@ -6,7 +6,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from . import ROOT, ArmhilError
+from . import ROOT
+from .errors import ArmhilError
 
 CONFIG_DIR = ROOT / "configs"
 

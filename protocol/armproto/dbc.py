@@ -1,6 +1,8 @@
 """The protocol: dbc/arm.dbc loaded with cantools, plus the node-id rule.
 
-Arbitration id = base id (as in the DBC) | node id (low 4 bits).
+Arbitration id = base id (as in the DBC) | node id (the low NodeIdBits bits,
+a network attribute of the DBC). Every name a tool prints for a state, fault,
+reason or result comes from the DBC's value tables, never from a copy.
 """
 
 from __future__ import annotations
@@ -8,25 +10,61 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from functools import lru_cache
+from importlib import resources
 
 import can
 import cantools
 
-from . import ROOT, ArmhilError
+from .errors import ArmhilError
 
-DBC_PATH = ROOT / "dbc" / "arm.dbc"
-NODE_MASK = 0x00F
+
+def dbc_path() -> str:
+    """dbc/arm.dbc, as this package's data."""
+    return str(resources.files(__package__) / "arm.dbc")
 
 
 @lru_cache(maxsize=1)
 def db() -> cantools.database.can.Database:
-    return cantools.database.load_file(str(DBC_PATH))
+    return cantools.database.load_file(dbc_path())
+
+
+def _network_attribute(name: str) -> int:
+    attr = db().dbc.attributes.get(name)
+    if attr is None:
+        raise ArmhilError(f"{dbc_path()}: network attribute {name!r} is missing")
+    return int(attr.value)
+
+
+NODE_BITS = _network_attribute("NodeIdBits")
+NODE_MASK = (1 << NODE_BITS) - 1
 
 
 def frame_id(name: str, node: int) -> int:
     if not 0 <= node <= NODE_MASK:
         raise ArmhilError(f"node id must be 0..{NODE_MASK}, got {node}")
     return db().get_message_by_name(name).frame_id | node
+
+
+def signal(message: str, name: str) -> cantools.database.can.Signal:
+    return db().get_message_by_name(message).get_signal_by_name(name)
+
+
+@lru_cache(maxsize=None)
+def names(message: str, signal_name: str) -> dict[int, str]:
+    """A signal's value table: code -> NAME, as the DBC spells it."""
+    choices = signal(message, signal_name).choices or {}
+    return {int(k): str(v) for k, v in choices.items()}
+
+
+@lru_cache(maxsize=None)
+def codes(message: str, signal_name: str) -> dict[str, int]:
+    """A signal's value table the other way round: lower-case name -> code."""
+    return {v.lower(): k for k, v in names(message, signal_name).items()}
+
+
+def name_of(message: str, signal_name: str, code: int) -> str:
+    """NAME of a code, or SIGNAL_<code> for a code the table does not list."""
+    return names(message, signal_name).get(int(code), f"{signal_name}_{int(code)}")
 
 
 def encode(name: str, node: int, **signals) -> can.Message:
