@@ -89,6 +89,8 @@ static void emit_goal_status(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
         .gs_reason = reason,
         .gs_error = error_centi_mm,
         .gs_elapsed = (uint16_t)(elapsed_ms > 65535u ? 65535u : elapsed_ms),
+        .gs_state = (uint8_t)c->state,
+        .gs_fault = (uint8_t)c->fault,
     };
     uint8_t d[8];
     arm_goal_status_pack(d, &m, sizeof d);
@@ -172,12 +174,13 @@ static void pack_torque(fw_ctrl_t *c, fw_can_frame_t *f, uint8_t node_id);
 
 static void enter(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_state_t s, fw_outbox_t *out)
 {
+    c->state = s;   /* first: the abort below reports the state it led to */
     if (s != FW_STATE_ENABLED) {
-        end_goal(cfg, c, out, FW_GOAL_ABORTED, FW_REASON_WRONG_STATE, c->goal_elapsed);
+        end_goal(cfg, c, out, FW_GOAL_ABORTED,
+                 s == FW_STATE_FAULT ? FW_REASON_FAULT : FW_REASON_WRONG_STATE, c->goal_elapsed);
     } else {
         hold_here(c);
     }
-    c->state = s;
     if (s != FW_STATE_ENABLED) {
         /* a lockstep resend of this tick must not replay the torque from
          * before the stop */

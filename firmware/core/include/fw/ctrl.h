@@ -65,8 +65,9 @@ typedef enum {
     FW_GOAL_NONE = 0, FW_GOAL_ACCEPTED = 1, FW_GOAL_REJECTED = 2,
     FW_GOAL_REACHED = 3, FW_GOAL_ABORTED = 4
 } fw_goal_status_t;
-#define FW_REASON_WRONG_STATE 6u
+#define FW_REASON_WRONG_STATE 6u  /* not ENABLED (GS_STATE says where it is) */
 #define FW_REASON_TIMEOUT     7u
+#define FW_REASON_FAULT       8u  /* a fault ended the goal (GS_FAULT names it) */
 /* JOINT_TARGET frames are answered with GOAL_STATUS ids 224 + JT_SEQ. */
 #define FW_JOINT_TARGET_ID_BASE 224u
 
