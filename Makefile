@@ -24,6 +24,10 @@ SUMMARY  ?= $(BUILD)/demo_summary.json
 PAYLOAD  ?=
 GAINS    ?= default
 RRD      ?=
+MODE     ?= lockstep
+RTF      ?= 1.0
+RUN      ?= default
+SCHED    ?= fifo
 
 .PHONY: all venv codegen firmware test run demo bench clean
 all: venv firmware
@@ -69,9 +73,12 @@ $(BUILD)/armfw: $(PORT_OBJS) $(BUILD)/libfwcore.a
 test: all
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q
 
+# make run [MODE=lockstep|realtime] [RTF=1.0] [SCHED=fifo|normal] [RUN=name] [GAINS=preset]
+#          [PAYLOAD=kg] [RRD=file]
 run: all
-	$(NS) run --pidfile .run/netns.pid -- $(BIN)/python -m armhil.stack run \
-	    --gains $(GAINS) $(if $(PAYLOAD),--payload $(PAYLOAD)) $(if $(RRD),--rrd $(RRD))
+	@$(NS) run --run $(RUN) -- $(BIN)/python -m armhil.stack run --run $(RUN) \
+	    --mode $(MODE) --rtf $(RTF) --sched $(SCHED) --gains $(GAINS) $(if $(PAYLOAD),--payload $(PAYLOAD)) \
+	    $(if $(RRD),--rrd $(RRD))
 
 demo: all
 	$(NS) run --pidfile $(BUILD)/demo-netns.pid -- $(BIN)/python -m armhil.stack demo \

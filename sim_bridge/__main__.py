@@ -39,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--node", type=int, default=None, help="node id 0..15 (default configs/bus.toml node)")
     ap.add_argument("--lockstep", action="store_true",
                     help="one physics tick per torque frame answering it (default: real time, 1 kHz)")
+    ap.add_argument("--rtf", type=float, metavar="R",
+                    help="with --lockstep: pace simulated time to R x the wall clock (e.g. 1.0); "
+                    "default: as fast as the loop runs")
     ap.add_argument("--payload", type=float, metavar="KG", help="end-effector mass (default [mass] ee_mass_kg)")
     ap.add_argument("--home", type=float, nargs=3, metavar=("Q0", "Q1", "Q2"),
                     help="starting joint angles in rad (default [home] q_rad)")
@@ -67,6 +70,8 @@ def _run(args) -> int:
         raise ValueError(f"--duration must be > 0, got {args.duration}")
     if args.payload is not None and not args.payload >= 0:
         raise ValueError(f"--payload must be >= 0 kg, got {args.payload}")
+    if args.rtf is not None and not (args.lockstep and 0 < args.rtf <= 1000):
+        raise ValueError(f"--rtf needs --lockstep and a factor 0 < R <= 1000, got {args.rtf}")
     if not args.resend_timeout > 0 or not args.torque_timeout > 0:
         raise ValueError("--resend-timeout and --torque-timeout must be > 0")
     fault_spec = faults.spec_from_args(args)
@@ -97,15 +102,18 @@ def _run(args) -> int:
         stop.set()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    mode = "lockstep" if args.lockstep else "realtime"
+    mode = "realtime" if not args.lockstep else "lockstep" if args.rtf is None else f"paced(rtf={args.rtf:g})"
     port = f":{args.port or config.bus().get('udp_port', 43113)}" if interface == "udp_multicast" else ""
     print(f"armhil-plant: mode={mode} bus={interface}:{channel}{port} node={node} "
           f"payload={plant.params.ee_mass_kg:g}kg home={[round(float(x), 4) for x in plant.home]} "
           f"duration={'inf' if args.duration is None else f'{args.duration:g}s'}"
           + (" faults=on" if fault_spec.any else ""), flush=True)
     try:
-        stats = run_bridge(bus, plant, node=node, lockstep=args.lockstep, duration_s=args.duration,
-                           ee_divider=int(rates.get("plant_ee_divider", 10)), stop=stop,
+        stats = run_bridge(bus, plant, node=node, lockstep=args.lockstep, rtf=args.rtf,
+                           duration_s=args.duration,
+                           ee_divider=int(rates["plant_ee_divider"]),
+                           status_divider=max(1, round(rates["control_hz"] / rates["status_hz"])),
+                           stop=stop,
                            resend_timeout_s=args.resend_timeout, torque_timeout_s=args.torque_timeout,
                            faults=fault_spec if fault_spec.any else None)
     finally:
@@ -117,7 +125,8 @@ def _run(args) -> int:
         rate = stats.ticks / stats.wall_s if stats.wall_s > 0 else 0.0
         print(f"armhil-plant: stopped after {stats.ticks} ticks ({stats.ticks * 1e-3:.3f} s simulated, "
               f"{stats.wall_s:.3f} s wall, {rate:.0f} ticks/s); stale={stats.stale_torque} "
-              f"resends={stats.resends} overruns={stats.overruns} torque_timeouts={stats.torque_timeouts} "
+              f"resends={stats.resends} late={stats.overruns} slips={stats.resyncs} "
+              f"torque_age_max={stats.torque_age_max} torque_timeouts={stats.torque_timeouts} "
               f"send_errors={stats.send_errors}"
               + (f" faults={stats.extra['faults']}" if "faults" in stats.extra else ""),
               file=sys.stderr, flush=True)

@@ -9,9 +9,9 @@ CLI opens a bus. Frames (arbitration id = base id | node id):
 - receives TORQUE_SETPOINT (TQ_TICK, TQ_TAU0..2 in N*m, TQ_BRAKE) and applies it.
   Every other frame is ignored (our own frames come back on udp_multicast).
 
-Two modes, matching the firmware's:
+Three timing modes (PL_MODE in PLANT_STATUS):
 
-lockstep (`lockstep=True`)
+lockstep (`lockstep=True`, `rtf=None`)
     send ENCODER(k); wait for TORQUE_SETPOINT with TQ_TICK == k (others are
     stale: counted, ignored); apply it, step 1 ms, k+1, send ENCODER(k+1).
     No answer within `resend_timeout_s` (wall) -> send ENCODER(k) again (the
@@ -21,24 +21,40 @@ lockstep (`lockstep=True`)
     Simulated time advances only with answers: deterministic, as fast as the
     loop allows.
 
+paced lockstep (`lockstep=True`, `rtf=R`)
+    lockstep, and ENCODER(k) is not sent before its slot t0 + k*dt/R of the
+    wall clock: simulated time runs at R times real time, and the loop is
+    still closed every tick with the firmware's answer to that tick. A busy
+    machine makes a tick late (PL_LATE); once the loop is more than
+    `max_lag_s` behind it restarts the schedule from now instead of
+    catching up (PL_SLIPS): simulated time stretches, it is never squeezed.
+    What `make run` uses: it holds the arm as still as lockstep does, and
+    the achieved factor is reported (PL_RTF).
+
 real time (default)
-    A 1 kHz loop on time.monotonic() with absolute deadlines t0 + k*dt, so
-    lateness never accumulates into drift: a late tick is followed by
-    back-to-back ticks until the loop is on schedule again (each tick that
-    starts more than one period late counts as an overrun). If it falls more
-    than `max_lag_s` behind (process suspended, say), it drops the backlog
-    and restarts the schedule from now (counted in `resyncs`).
-    Each tick applies the latest torque frame received, whatever its tick
-    (the drive holds its last command). If no torque frame arrived for more
+    A 1 kHz loop on time.monotonic() with absolute deadlines t0 + k*dt; each
+    tick applies the latest torque frame received, whatever its tick (the
+    drive holds its last command), and its age (tick - TQ_TICK) is measured
+    (PL_TORQUE_AGE_MAX): the loop delay the firmware really sees. A tick
+    that starts more than one period late counts as late; one more than
+    `max_lag_s` late restarts the schedule from now (a slip) rather than
+    stepping the backlog back to back: a burst of physics ticks under one
+    stale torque is an open-loop excursion no real arm makes, and it was
+    what turned host scheduling into ENCODER_JUMP faults.
+    If no torque frame arrived for more
     than `torque_timeout_s` (50 ms), the plant applies zero torque -- what a
     real drive does when its command stream stops; the brake stays as last
     commanded (a braked arm stays braked), and the first new frame resumes.
     Before the first torque frame the arm is held by the brake (a drive
     powers up braked; `brake_until_first_torque=False` lets it sag instead).
 
-Order of one tick, both modes: step with the torque, then send ENCODER of the
-new state (and PLANT_EE on every `ee_divider`-th tick), then wait/collect
-torques for the next tick.
+Every `status_divider` ticks the plant sends PLANT_STATUS: its mode, the
+achieved real-time factor and its timing counters.
+
+Order of one tick, every mode: step with the torque, then (paced: at the
+tick's slot) send ENCODER of the new state (and PLANT_EE on every
+`ee_divider`-th tick, PLANT_STATUS on every `status_divider`-th), then
+wait/collect torques for the next tick.
 
 Fault injection (`faults=FaultSpec(...)`, sim_bridge.faults): frame faults
 wrap the bus; plant faults (frozen or stopped encoder, stalled joint,
@@ -80,8 +96,10 @@ class BridgeStats:
     torque_applied: int = 0        # lockstep: frames that advanced the plant
     stale_torque: int = 0          # lockstep: TQ_TICK != the tick awaited
     resends: int = 0               # lockstep: encoder frames sent again after a timeout
-    overruns: int = 0              # real time: ticks started > 1 period late
-    resyncs: int = 0               # real time: schedule restarted after > max_lag_s
+    overruns: int = 0              # real time and paced: ticks started > 1 period late
+    resyncs: int = 0               # real time and paced: schedule restarted after > max_lag_s
+    torque_age_max: int = 0        # real time: oldest torque set point applied (ticks)
+    status_sent: int = 0           # PLANT_STATUS frames sent
     torque_timeouts: int = 0       # real time: times the command stream went silent
     brake_ticks: int = 0           # ticks stepped with the brake on
     send_errors: int = 0           # bus.send failures (the loop carries on)
@@ -101,6 +119,9 @@ class _Codec:
         self.enc_msg = db.get_message_by_name("ENCODER_FEEDBACK")
         self.ee_msg = db.get_message_by_name("PLANT_EE")
         self.tq_msg = db.get_message_by_name("TORQUE_SETPOINT")
+        self.st_msg = db.get_message_by_name("PLANT_STATUS")
+        self.st_id = protocol.frame_id("PLANT_STATUS", node)
+        self.modes = protocol.codes("PLANT_STATUS", "PL_MODE")
         self.enc_id = protocol.frame_id("ENCODER_FEEDBACK", node)
         self.ee_id = protocol.frame_id("PLANT_EE", node)
         self.tq_id = protocol.frame_id("TORQUE_SETPOINT", node)
@@ -120,6 +141,14 @@ class _Codec:
                                    "EE_Z": _clamp(xyz[2], EE_MIN_M, EE_MAX_M), "EE_SEQ": seq},
                                   scaling=True, strict=False)
         return can.Message(arbitration_id=self.ee_id, data=data, is_extended_id=False)
+
+    def status(self, mode: str, rtf: float, late: int, slips: int, age_max: int,
+               resends: int) -> can.Message:
+        data = self.st_msg.encode({"PL_MODE": self.modes[mode], "PL_RTF": _clamp(rtf, 0.0, 65.535),
+                                   "PL_LATE": late % 65536, "PL_SLIPS": slips % 256,
+                                   "PL_TORQUE_AGE_MAX": min(age_max, 255),
+                                   "PL_RESENDS": resends % 256}, scaling=True, strict=False)
+        return can.Message(arbitration_id=self.st_id, data=data, is_extended_id=False)
 
     def torque(self, msg: can.Message) -> dict | None:
         """Signals of a TORQUE_SETPOINT for our node, or None for any other frame."""
@@ -141,30 +170,39 @@ def _tau(sig: dict) -> tuple[list[float], bool]:
 
 
 def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool = False,
-               duration_s: float | None = None, ee_divider: int = 10,
-               stop: threading.Event | None = None,
+               rtf: float | None = None, duration_s: float | None = None, ee_divider: int = 10,
+               status_divider: int = 100, stop: threading.Event | None = None,
                resend_timeout_s: float = 0.5, startup_resend_s: float = 0.1,
-               torque_timeout_s: float = 0.05, max_lag_s: float = 1.0,
+               torque_timeout_s: float = 0.05, max_lag_s: float | None = None,
                brake_until_first_torque: bool = True,
                faults: FaultSpec | None = None,
                on_tick: Callable[[Plant, BridgeStats], None] | None = None) -> BridgeStats:
     """Run the plant on `bus` until `duration_s` simulated seconds or `stop` is set.
 
-    Returns the counters. `faults` injects frame and plant faults
-    (sim_bridge.faults). `on_tick(plant, stats)` runs after every physics
-    step (tests, tracing). The bus is not closed here.
+    `rtf` paces lockstep to that real-time factor (None: as fast as the loop
+    runs). `max_lag_s` is how far behind its schedule a paced or real-time
+    loop may fall before it restarts the schedule (default: 20 ms paced, one
+    period in real time). Returns the counters. `faults` injects frame and
+    plant faults (sim_bridge.faults). `on_tick(plant, stats)` runs after every
+    physics step (tests, tracing). The bus is not closed here.
     """
-    if ee_divider < 1:
-        raise ValueError(f"ee_divider must be >= 1, got {ee_divider}")
+    if ee_divider < 1 or status_divider < 1:
+        raise ValueError(f"ee_divider and status_divider must be >= 1, got {ee_divider}, {status_divider}")
+    if rtf is not None and not (rtf > 0 and lockstep):
+        raise ValueError(f"rtf paces lockstep and must be > 0, got {rtf} (lockstep={lockstep})")
     if faults is not None and faults.stop_encoder and lockstep:
         raise ValueError("stop_encoder needs real-time mode: in lockstep nothing would advance")
-    loop = _Loop(bus, plant, node, ee_divider, stop or threading.Event(), duration_s, faults, on_tick)
+    mode = "realtime" if not lockstep else "lockstep" if rtf is None else "paced"
+    loop = _Loop(bus, plant, node, ee_divider, status_divider, stop or threading.Event(),
+                 duration_s, faults, on_tick, mode)
     t_start = time.monotonic()
     try:
         if lockstep:
-            loop.lockstep(resend_timeout_s, startup_resend_s)
+            lag = 0.02 if max_lag_s is None else max_lag_s
+            loop.lockstep(resend_timeout_s, startup_resend_s, rtf, lag)
         else:
-            loop.realtime(torque_timeout_s, max_lag_s, brake_until_first_torque)
+            lag = plant.dt_s if max_lag_s is None else max_lag_s
+            loop.realtime(torque_timeout_s, lag, brake_until_first_torque)
     finally:
         loop.stats.wall_s = time.monotonic() - t_start
         if faults is not None:
@@ -172,12 +210,38 @@ def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool =
     return loop.stats
 
 
-class _Loop:
-    """State shared by the two modes: the plant, the bus, the tick counter, faults."""
+class _Schedule:
+    """Wall-clock slots t0 + k * period for the ticks of a paced or real-time
+    loop; falling more than max_lag_s behind restarts it from now (a slip)."""
 
-    def __init__(self, bus, plant: Plant, node: int, ee_divider: int, stop: threading.Event,
-                 duration_s: float | None, faults: FaultSpec | None, on_tick) -> None:
+    def __init__(self, period_s: float, max_lag_s: float, stats: BridgeStats):
+        self.period, self.max_lag, self.stats = period_s, max_lag_s, stats
+        self.restart(0)
+
+    def restart(self, k: int) -> None:
+        self.t0 = time.monotonic() - k * self.period
+
+    def slot(self, k: int) -> float:
+        return self.t0 + k * self.period
+
+    def check(self, k: int, now: float) -> None:
+        """Count tick k late if it started more than a period after its slot."""
+        behind = now - self.slot(k)
+        if behind > self.period:
+            self.stats.overruns += 1
+            if behind > self.max_lag:
+                self.stats.resyncs += 1
+                self.restart(k)
+
+
+class _Loop:
+    """State shared by the modes: the plant, the bus, the tick counter, faults."""
+
+    def __init__(self, bus, plant: Plant, node: int, ee_divider: int, status_divider: int,
+                 stop: threading.Event, duration_s: float | None, faults: FaultSpec | None,
+                 on_tick, mode: str) -> None:
         self.plant, self.stop, self.on_tick, self.ee_divider = plant, stop, on_tick, ee_divider
+        self.status_divider, self.mode = status_divider, mode
         self.codec = _Codec(node)
         self.stats = BridgeStats()
         self.max_ticks = None if duration_s is None else int(round(duration_s / plant.dt_s))
@@ -190,6 +254,8 @@ class _Loop:
         self.bus = bus
         self.tick = 0
         self.ee_seq = 0
+        self.age_max = 0                 # this heartbeat period's oldest torque (real time)
+        self.status_wall = time.monotonic()
 
     # -- helpers ---------------------------------------------------------------------------
     def running(self) -> bool:
@@ -217,7 +283,7 @@ class _Loop:
             self.stats.encoder_sent += 1
 
     def step(self, tau, brake: bool) -> None:
-        """One physics tick, then ENCODER (and PLANT_EE every ee_divider-th tick)."""
+        """One physics tick (no frames: see publish)."""
         if self.pf is not None:
             stalled = self.pf.stalled(self.run_t)
             if stalled != self.plant.stalled:
@@ -227,11 +293,25 @@ class _Loop:
         self.stats.ticks += 1
         self.stats.brake_ticks += brake
         self.tick = (self.tick + 1) % TICK_MOD
+
+    def publish(self) -> None:
+        """The frames of the state just stepped to: ENCODER, and PLANT_EE /
+        PLANT_STATUS on their dividers."""
         self.send_encoder()
-        if self.stats.ticks % self.ee_divider == 0:
+        n = self.stats.ticks
+        if n % self.ee_divider == 0:
             if self._send(self.codec.ee(self.ee_seq, self.plant.ee_position())):
                 self.stats.ee_sent += 1
             self.ee_seq = (self.ee_seq + 1) % EE_SEQ_MOD
+        if n % self.status_divider == 0:
+            now = time.monotonic()
+            wall, self.status_wall = now - self.status_wall, now
+            rtf = self.status_divider * self.plant.dt_s / wall if wall > 0 else 0.0
+            st = self.stats
+            if self._send(self.codec.status(self.mode, rtf, st.overruns, st.resyncs,
+                                            self.age_max, st.resends)):
+                st.status_sent += 1
+            self.age_max = 0
         if self.on_tick is not None:
             self.on_tick(self.plant, self.stats)
 
@@ -249,9 +329,11 @@ class _Loop:
         self.tick, self.ee_seq = 0, 0
         return True
 
-    # -- lockstep --------------------------------------------------------------------------
-    def lockstep(self, resend_timeout_s: float, startup_resend_s: float) -> None:
+    # -- lockstep, paced or not -----------------------------------------------------------
+    def lockstep(self, resend_timeout_s: float, startup_resend_s: float,
+                 rtf: float | None, max_lag_s: float) -> None:
         stats, codec = self.stats, self.codec
+        sched = None if rtf is None else _Schedule(self.plant.dt_s / rtf, max_lag_s, stats)
         answered = False
         self.send_encoder()
         last_tx = time.monotonic()
@@ -274,10 +356,19 @@ class _Loop:
             if sig["TQ_TICK"] != self.tick:
                 stats.stale_torque += 1
                 continue
+            if not answered and sched is not None:
+                sched.restart(stats.ticks)      # the schedule starts with the first answer
             answered = True
             tau, brake = _tau(sig)
             stats.torque_applied += 1
+            self.age_max = stats.torque_age_max = 1   # each tick's own answer
             self.step(tau, brake)
+            if sched is not None:
+                slot = sched.slot(stats.ticks)
+                if (ahead := slot - time.monotonic()) > 0:
+                    time.sleep(ahead)
+                sched.check(stats.ticks, time.monotonic())
+            self.publish()
             if self.maybe_restart():
                 answered = False
                 self.send_encoder()
@@ -289,13 +380,14 @@ class _Loop:
         # Until the first torque frame the brake holds the arm (a drive powers up
         # braked), so a plant started before its firmware does not sag.
         tau, brake = [0.0, 0.0, 0.0], bool(brake_until_first_torque)
+        tq_tick = None              # TQ_TICK of the torque in force
         last_rx = None              # monotonic time of the last torque frame
         timed_out = False           # becomes True when an established stream stops
         self.send_encoder()
-        t0 = time.monotonic()
-        k = 0                       # ticks since t0 (the schedule)
+        sched = _Schedule(dt, max_lag_s, stats)
+        k = 0                       # ticks since the schedule's start
         while self.running():
-            deadline = t0 + (k + 1) * dt
+            deadline = sched.slot(k + 1)
             # Collect torque frames until this tick's deadline (latest wins).
             drained = 0
             while True:
@@ -310,23 +402,27 @@ class _Loop:
                 if sig is not None:
                     stats.torque_rx += 1
                     tau, brake = _tau(sig)
+                    tq_tick = int(sig["TQ_TICK"])
                     last_rx = time.monotonic()
                     timed_out = False
                 if drained > 1000:  # a flood cannot starve the physics
                     break
             now = time.monotonic()
-            if now - deadline > dt:
-                stats.overruns += 1
-                if now - deadline > max_lag_s:
-                    stats.resyncs += 1
-                    t0 = now - (k + 1) * dt  # restart the schedule at now
             if not timed_out and last_rx is not None and now - last_rx > torque_timeout_s:
                 timed_out = True
                 stats.torque_timeouts += 1
+            if tq_tick is not None and not timed_out:
+                # the set point answers encoder tick tq_tick; it acts on tick self.tick
+                age = (self.tick - tq_tick) % TICK_MOD + 1
+                self.age_max = max(self.age_max, age)
+                stats.torque_age_max = max(stats.torque_age_max, age)
             self.step([0.0, 0.0, 0.0] if timed_out else tau, brake)
+            self.publish()
             k += 1
+            sched.check(k, now)
             if self.maybe_restart():
                 tau, brake = [0.0, 0.0, 0.0], bool(brake_until_first_torque)
-                last_rx, timed_out = None, False
+                tq_tick, last_rx, timed_out = None, None, False
                 self.send_encoder()
-                t0, k = time.monotonic(), 0
+                sched.restart(0)
+                k = 0

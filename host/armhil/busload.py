@@ -318,7 +318,8 @@ def config_cycle_times(rates: dict) -> dict[str, float]:
             "SETPOINT_TRACE": rates["trace_divider"] * tick_ms,
             "FW_STATUS": 1000.0 / rates["status_hz"],
             "FW_COUNTERS": 1000.0 / rates["status_hz"],
-            "PLANT_EE": rates["plant_ee_divider"] * tick_ms}
+            "PLANT_EE": rates["plant_ee_divider"] * tick_ms,
+            "PLANT_STATUS": 1000.0 / rates["status_hz"]}
 
 
 def cycle_time_mismatches(rates: dict, database=None) -> list[str]:

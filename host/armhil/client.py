@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 import can
 
-from armproto import ArmhilError
-from armproto.dbc import codes, db, encode, frames, name_of, names
+from armproto import ArmhilError, RejectedError
+from armproto.dbc import codes, db, decode, encode, frames, name_of, names, signal
 
 # Every name below is the DBC's value table (dbc/arm.dbc), never a copy.
 STATUS_NAMES = {k: v.lower() for k, v in names("GOAL_STATUS", "GS_STATUS").items()}
@@ -28,6 +28,20 @@ def fault_name(code: int) -> str:
     return name_of("FW_STATUS", "FS_FAULT", code)
 
 
+#: How long a command waits for the firmware's answer by default (s of wall
+#: time); armctl's --timeout changes it.
+ANSWER_TIMEOUT_S = 2.0
+
+
+class NoAnswerError(RejectedError):
+    """The firmware did not answer in time (exit code 1, like a refusal)."""
+
+
+def no_answer(what: str, node: int, timeout_s: float) -> NoAnswerError:
+    return NoAnswerError(f"no answer to {what} from node {node} within {timeout_s:g} s "
+                         "(is the firmware running on this bus? `armctl status` shows it)")
+
+
 @dataclass
 class GoalEvent:
     goal_id: int
@@ -36,27 +50,58 @@ class GoalEvent:
     error_mm: float | None
     elapsed_s: float | None
     wall_time: float
+    state: str = "ENABLED"  # the firmware's state when it sent this status
+    fault: str = "NONE"     # its latched fault then
+
+    def describe(self) -> str:
+        """The event in words, with the way out when the firmware said no."""
+        from .explain import fault_text, not_enabled, way_out
+
+        if self.status == "accepted":
+            return "accepted"
+        if self.status == "reached":
+            return f"reached: error {self.error_mm:.2f} mm after {self.elapsed_s:.3f} s"
+        if self.reason == "fault":
+            return (f"aborted by fault {self.fault}: {fault_text(self.fault)}; error "
+                    f"{self.error_mm:.2f} mm after {self.elapsed_s:.3f} s. Way out: {way_out('FAULT')}")
+        if self.reason == "wrong_state":
+            return f"{self.status}: {not_enabled(self.state, self.fault)}"
+        if self.status == "aborted":
+            why = self.reason or "superseded by a newer goal or joint target"
+            return f"aborted ({why}): error {self.error_mm:.2f} mm after {self.elapsed_s:.3f} s"
+        return f"{self.status}: {self.reason}"
 
 
-GOAL_RANGE_M = 3.2767
+def _signal_range(message: str, name: str) -> tuple[float, float]:
+    sig = signal(message, name)
+    return float(sig.minimum), float(sig.maximum)
+
+
+#: What CART_GOAL can carry (dbc/arm.dbc): position per axis, m; move time, s.
+GOAL_RANGE_M = _signal_range("CART_GOAL", "GOAL_X")
+MOVE_TIME_RANGE_S = _signal_range("CART_GOAL", "GOAL_MOVE_TIME")
+MOVE_TIME_STEP_S = float(signal("CART_GOAL", "GOAL_MOVE_TIME").scale)
 
 
 def goal_frame(node: int, goal_id: int, xyz, branch: str = "nearest",
                move_time_s: float = 0.0, line: bool = False) -> can.Message:
+    lo, hi = GOAL_RANGE_M
     for axis, v in zip("xyz", xyz):
         if not math.isfinite(v):
             raise ArmhilError(f"goal {axis} must be a finite number, got {v}")
-        if abs(v) > GOAL_RANGE_M:
-            raise ArmhilError(f"goal {axis}={v} m is outside the protocol's range "
-                              f"(|{axis}| <= {GOAL_RANGE_M} m)")
+        if not lo <= v <= hi:
+            raise ArmhilError(f"goal {axis}={v} m is outside what CART_GOAL carries "
+                              f"({lo:g}..{hi:g} m)")
     if branch not in BRANCHES:
         raise ArmhilError(f"branch must be one of {', '.join(BRANCHES)}, got {branch!r}")
-    if not 0.0 <= move_time_s <= 6.2:
-        raise ArmhilError(f"move time must be 0..6.2 s, got {move_time_s}")
+    tlo, thi = MOVE_TIME_RANGE_S
+    if not (math.isfinite(move_time_s) and tlo <= move_time_s <= thi):
+        raise ArmhilError(f"move time must be {tlo:g}..{thi:g} s (in steps of "
+                          f"{MOVE_TIME_STEP_S:g} s; 0: from the speed limit), got {move_time_s}")
     return encode("CART_GOAL", node, GOAL_X=round(xyz[0], 4), GOAL_Y=round(xyz[1], 4),
                   GOAL_Z=round(xyz[2], 4), GOAL_ID=goal_id & 0xFF,
                   GOAL_BRANCH=BRANCHES[branch], GOAL_LINE=int(line),
-                  GOAL_MOVE_TIME=round(move_time_s / 0.2) * 0.2)
+                  GOAL_MOVE_TIME=round(move_time_s / MOVE_TIME_STEP_S) * MOVE_TIME_STEP_S)
 
 
 def goal_event(sig: dict) -> GoalEvent:
@@ -68,7 +113,26 @@ def goal_event(sig: dict) -> GoalEvent:
         reason=reason_name(reason) if reason else None,
         error_mm=float(sig["GS_ERROR"]) if final else None,
         elapsed_s=float(sig["GS_ELAPSED"]) if final else None,
-        wall_time=time.monotonic())
+        wall_time=time.monotonic(),
+        state=name_of("GOAL_STATUS", "GS_STATE", sig.get("GS_STATE", 2)),
+        fault=name_of("GOAL_STATUS", "GS_FAULT", sig.get("GS_FAULT", 0)))
+
+
+_FIRMWARE_FRAMES = frozenset(m.name for m in db().messages if "FIRMWARE" in m.senders)
+
+
+def firmware_frames(bus: can.BusABC, node: int, silence_s: float, poll_s: float = 0.1):
+    """The decoded frames of `node`'s firmware (and its plant's, interleaved)
+    for as long as the firmware keeps talking: it stops once no frame the
+    firmware sends has arrived for silence_s of wall time."""
+    last = time.monotonic()
+    while (left := last + silence_s - time.monotonic()) > 0:
+        rx = bus.recv(timeout=min(poll_s, left))
+        if rx is None or (d := decode(rx, node)) is None:
+            continue
+        if d[0] in _FIRMWARE_FRAMES:
+            last = time.monotonic()
+        yield d
 
 
 class GoalWaiter:
@@ -97,14 +161,20 @@ class GoalWaiter:
 
 def send_goal(bus: can.BusABC, node: int, xyz, *, goal_id: int, branch: str = "nearest",
               move_time_s: float = 0.0, line: bool = False, wait: bool = False,
-              timeout_s: float = 15.0, on_event=None) -> GoalWaiter:
-    """Send a Cartesian goal and wait for its answer (and, with wait, its end)."""
+              timeout_s: float = ANSWER_TIMEOUT_S, on_event=None) -> GoalWaiter:
+    """Send a Cartesian goal and wait for its answer (and, with wait, its
+    end: the firmware ends every goal itself, at the latest by its goal
+    timeout). Gives up once the firmware has been silent for timeout_s, or
+    has not answered the goal within timeout_s of its sending."""
     msg = goal_frame(node, goal_id, xyz, branch, move_time_s, line)
     waiter = GoalWaiter(goal_id)
     bus.send(msg)
-    for d in frames(bus, node, timeout_s):
+    answer_by = time.monotonic() + timeout_s
+    for d in firmware_frames(bus, node, timeout_s):
         ev = waiter.feed(*d)
         if ev is None:
+            if not waiter.events and time.monotonic() > answer_by:
+                break   # the firmware talks, but not about this goal
             continue
         if on_event:
             on_event(ev)
@@ -121,7 +191,7 @@ COUNTER_NAMES = {"FC_RX": "frames_rx", "FC_REJECTED": "frames_rejected",
                  "FC_FAULTS": "faults"}
 
 
-def read_counters(bus: can.BusABC, node: int, timeout_s: float = 2.0) -> dict | None:
+def read_counters(bus: can.BusABC, node: int, timeout_s: float = ANSWER_TIMEOUT_S) -> dict | None:
     """All four FW_COUNTERS pages (one comes with each heartbeat), merged."""
     pages: dict[int, dict] = {}
     for name, sig in frames(bus, node, timeout_s):
@@ -139,7 +209,7 @@ def read_counters(bus: can.BusABC, node: int, timeout_s: float = 2.0) -> dict | 
     return out
 
 
-def read_status(bus: can.BusABC, node: int, timeout_s: float = 1.0) -> dict | None:
+def read_status(bus: can.BusABC, node: int, timeout_s: float = ANSWER_TIMEOUT_S) -> dict | None:
     """The next FW_STATUS heartbeat of a node, decoded, or None."""
     for name, s in frames(bus, node, timeout_s):
         if name == "FW_STATUS":
@@ -155,6 +225,17 @@ def read_status(bus: can.BusABC, node: int, timeout_s: float = 1.0) -> dict | No
     return None
 
 
+def read_plant_status(bus: can.BusABC, node: int, timeout_s: float = ANSWER_TIMEOUT_S) -> dict | None:
+    """The next PLANT_STATUS heartbeat of a node's plant, decoded, or None."""
+    for name, s in frames(bus, node, timeout_s):
+        if name == "PLANT_STATUS":
+            return {"mode": name_of("PLANT_STATUS", "PL_MODE", s["PL_MODE"]).lower(),
+                    "rtf": float(s["PL_RTF"]), "late": int(s["PL_LATE"]),
+                    "slips": int(s["PL_SLIPS"]), "torque_age_max": int(s["PL_TORQUE_AGE_MAX"]),
+                    "resends": int(s["PL_RESENDS"])}
+    return None
+
+
 # ---- commands and parameters ------------------------------------------------
 
 COMMANDS = {("clear" if k == "clear_fault" else k): v
@@ -162,7 +243,6 @@ COMMANDS = {("clear" if k == "clear_fault" else k): v
 PARAMS = codes("PARAM_SET", "PS_PARAM")
 PARAM_RESULTS = {k: v.lower() for k, v in names("PARAM_ACK", "PA_RESULT").items()}
 CMD_RESULTS = {k: v.lower() for k, v in names("COMMAND_ACK", "CA_RESULT").items()}
-PARAM_VALUE_MAX = (2**32 - 1) / 65536
 
 
 def _await(bus: can.BusABC, node: int, name: str, match, timeout_s: float):
@@ -170,7 +250,7 @@ def _await(bus: can.BusABC, node: int, name: str, match, timeout_s: float):
 
 
 def send_command(bus: can.BusABC, node: int, command: str, seq: int = 0,
-                 timeout_s: float = 2.0) -> dict:
+                 timeout_s: float = ANSWER_TIMEOUT_S) -> dict:
     """ENABLE / DISABLE / CLEAR_FAULT; returns {"result", "state"}."""
     if command not in COMMANDS:
         raise ArmhilError(f"unknown command {command!r} (have: {', '.join(COMMANDS)})")
@@ -179,26 +259,50 @@ def send_command(bus: can.BusABC, node: int, command: str, seq: int = 0,
     a = _await(bus, node, "COMMAND_ACK",
                lambda s: int(s["CA_SEQ"]) == seq and int(s["CA_CODE"]) == code, timeout_s)
     if a is None:
-        raise ArmhilError(f"no answer to {command} from node {node} within {timeout_s:g} s "
-                          "(is the firmware running on this bus?)")
+        raise no_answer(command, node, timeout_s)
     return {"result": CMD_RESULTS.get(int(a["CA_RESULT"]), str(a["CA_RESULT"])),
             "state": STATE_NAMES.get(int(a["CA_STATE"]), str(a["CA_STATE"]))}
 
 
-def send_estop(bus: can.BusABC, node: int):
-    bus.send(encode("ESTOP", node, ESTOP_REQUEST=1))
+def send_estop(bus: can.BusABC, node: int, timeout_s: float = ANSWER_TIMEOUT_S) -> dict:
+    """ESTOP, and the COMMAND_ACK that answers it (code ESTOP): {"result",
+    "state"}. The e-stop is sent again while no acknowledgement has come (it
+    is idempotent); none within timeout_s raises NoAnswerError."""
+    code = codes("COMMAND_ACK", "CA_CODE")["estop"]
+    msg = encode("ESTOP", node, ESTOP_REQUEST=1)
+    deadline = time.monotonic() + timeout_s
+    while (left := deadline - time.monotonic()) > 0:
+        bus.send(msg)
+        a = _await(bus, node, "COMMAND_ACK", lambda s: int(s["CA_CODE"]) == code, min(0.25, left))
+        if a is not None:
+            return {"result": CMD_RESULTS.get(int(a["CA_RESULT"]), str(a["CA_RESULT"])),
+                    "state": STATE_NAMES.get(int(a["CA_STATE"]), str(a["CA_STATE"]))}
+    raise no_answer("estop", node, timeout_s)
+
+
+def param_range(name: str) -> tuple[float, float]:
+    """(min, max) the firmware accepts for a parameter, from the firmware
+    core's own parameter table (build/libfwcore.so): one place for every limit."""
+    from . import fwcore
+
+    limits = fwcore.param_limits()
+    if name not in limits:
+        raise ArmhilError(f"unknown parameter {name!r} (have: {', '.join(limits)})")
+    return limits[name]
 
 
 def param_value_q16(name: str, value: float) -> int:
-    """A parameter value as the wire's unsigned Q16, refusing what cannot be sent."""
+    """A parameter value as the wire's unsigned Q16, refusing what the
+    firmware would refuse (exit code 2, nothing sent)."""
     if not math.isfinite(value):
         raise ArmhilError(f"{name} must be a finite number, got {value}")
-    if not 0.0 <= value <= PARAM_VALUE_MAX:
-        raise ArmhilError(f"{name} must be within 0..{PARAM_VALUE_MAX:.0f}, got {value}")
+    lo, hi = param_range(name)
+    if not lo <= value <= hi:
+        raise ArmhilError(f"{name} must be within {lo:g}..{hi:g}, got {value:g}")
     return round(value * 65536)
 
 
-def _param_exchange(bus, node, msg, joint, param, seq, timeout_s, tries=3):
+def _param_exchange(bus, node, msg, joint, param, seq, timeout_s, what, tries=3):
     """PARAM_SET/GET are idempotent, so a lost answer is simply asked again."""
     for _ in range(tries):
         bus.send(msg)
@@ -208,13 +312,13 @@ def _param_exchange(bus, node, msg, joint, param, seq, timeout_s, tries=3):
         if a is not None:
             break
     if a is None:
-        raise ArmhilError(f"no PARAM_ACK from node {node} within {timeout_s:g} s")
+        raise no_answer(what, node, timeout_s)
     return {"result": PARAM_RESULTS.get(int(a["PA_RESULT"]), str(a["PA_RESULT"])),
             "value": float(a["PA_VALUE"])}
 
 
 def set_param(bus: can.BusABC, node: int, joint: int, name: str, value: float,
-              seq: int = 0, timeout_s: float = 2.0) -> dict:
+              seq: int = 0, timeout_s: float = ANSWER_TIMEOUT_S) -> dict:
     """Set one parameter; returns {"result", "value" (the value now active)}."""
     if name not in PARAMS:
         raise ArmhilError(f"unknown parameter {name!r} (have: {', '.join(PARAMS)})")
@@ -222,16 +326,18 @@ def set_param(bus: can.BusABC, node: int, joint: int, name: str, value: float,
     seq = seq & 0xFF
     msg = encode("PARAM_SET", node, PS_SEQ=seq, PS_JOINT=joint, PS_PARAM=PARAMS[name],
                  PS_VALUE=raw / 65536)
-    return _param_exchange(bus, node, msg, joint, PARAMS[name], seq, timeout_s)
+    return _param_exchange(bus, node, msg, joint, PARAMS[name], seq, timeout_s,
+                           f"PARAM_SET {name} of joint {joint}")
 
 
 def get_param(bus: can.BusABC, node: int, joint: int, name: str, seq: int = 0,
-              timeout_s: float = 2.0) -> dict:
+              timeout_s: float = ANSWER_TIMEOUT_S) -> dict:
     if name not in PARAMS:
         raise ArmhilError(f"unknown parameter {name!r} (have: {', '.join(PARAMS)})")
     seq = seq & 0xFF
     msg = encode("PARAM_GET", node, PG_SEQ=seq, PG_JOINT=joint, PG_PARAM=PARAMS[name])
-    return _param_exchange(bus, node, msg, joint, PARAMS[name], seq, timeout_s)
+    return _param_exchange(bus, node, msg, joint, PARAMS[name], seq, timeout_s,
+                           f"PARAM_GET {name} of joint {joint}")
 
 
 def joint_target_frame(node: int, q, mode: str = "move", seq: int = 0) -> can.Message:

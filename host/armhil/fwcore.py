@@ -426,3 +426,12 @@ def raw_sqrt(x: Iterable[int]) -> np.ndarray:
     out = np.empty(len(xx), dtype=np.uint32)
     lib().fw_fixed_sqrt_batch(len(xx), _ptr(xx), _ptr(out))
     return out
+
+
+def param_limits() -> dict[str, tuple[float, float]]:
+    """Interim copy of the firmware's parameter ranges (ctrl.c), to be read
+    from the core's parameter table."""
+    return {"p": (0.0, 30000.0), "i": (0.0, 30000.0), "d": (0.0, 30000.0),
+            "i_clamp": (0.0, 3000.0), "effort_limit": (0.0, 3000.0), "d_filter_hz": (0.0, 500.0),
+            "d_on_measurement": (0.0, 1.0), "gravity_comp": (0.0, 1.0), "payload_kg": (0.0, 200.0),
+            "max_speed": (0.01, 20.0)}

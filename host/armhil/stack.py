@@ -1,11 +1,24 @@
 """The whole stack in one process tree: firmware (build/armfw) and plant
 (sim_bridge) as child processes on one bus, this process as the host.
 
-    python -m armhil.stack run   [--gains P] [--payload KG] [--rrd F]
+    python -m armhil.stack run   [--run NAME] [--mode lockstep|realtime] [--rtf R]
+                                 [--gains P] [--payload KG] [--rrd F]
     python -m armhil.stack demo  --goals F.csv --summary F.json [...]
 
 `make run` and `make demo` call these inside scripts/armhil-ns, so on a
 machine without vcan0 every frame stays in a private network namespace.
+
+Modes of `run` (the plant's and the firmware's timing):
+  lockstep, paced (default)  the plant steps only when the firmware has
+      answered the tick, held to the wall clock at real-time factor --rtf:
+      the loop is closed every tick whatever else the machine does, so the
+      arm holds as still as in plain lockstep; a busy machine slows simulated
+      time (reported) instead of opening the loop.
+  lockstep, --rtf 0          as fast as the loop runs (demo, tests, sweeps).
+  realtime                   both free-running at 1 kHz on their own clocks,
+      SCHED_FIFO and a CPU each where permitted: for latency and jitter
+      work. Misses are counted on both sides (FW_STATUS, PLANT_STATUS) and
+      printed; the loop delay the firmware really sees is measured.
 """
 
 from __future__ import annotations
@@ -26,9 +39,13 @@ import can
 
 from armproto import ROOT, ArmhilError, config
 from armproto.bus import link_spec, open_bus, resolve
-from .client import GoalWaiter, goal_frame, read_status, send_command
-from .geometry import expected_reachable
 from armproto.dbc import decode
+from armproto.ticks import DT_S
+
+from .client import GoalWaiter, goal_frame, read_status, send_command
+from .events import EventReporter
+from .geometry import expected_reachable
+from .recording import write_manifest
 
 FIRMWARE = ROOT / "build" / "armfw"
 
@@ -84,11 +101,14 @@ def firmware_cmd(interface: str, channel: str, node: int, lockstep: bool, gains:
 
 
 def plant_cmd(interface: str, channel: str, node: int, lockstep: bool,
-              payload: float | None, allow_real_network: bool = False) -> list[str]:
+              payload: float | None, allow_real_network: bool = False,
+              rtf: float | None = None) -> list[str]:
     cmd = [sys.executable, "-m", "sim_bridge", "-i", interface, "-c", channel,
            "--node", str(node), "--quiet"]
     if lockstep:
         cmd.append("--lockstep")
+        if rtf is not None:
+            cmd += ["--rtf", repr(float(rtf))]
     if payload is not None:
         cmd += ["--payload", repr(float(payload))]
     if allow_real_network:
@@ -96,23 +116,55 @@ def plant_cmd(interface: str, channel: str, node: int, lockstep: bool,
     return cmd
 
 
-def _die_with_parent():
-    """Children get SIGTERM if this process dies, so nothing is left running."""
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
+#: SCHED_FIFO priorities of the free-running real-time mode, where permitted
+#: (root, CAP_SYS_NICE, or an rtprio limit): the firmware above the plant,
+#: both above everything else a busy laptop runs.
+RT_PRIORITY = {"firmware": 20, "plant": 10}
+
+
+def _child_setup(name: str, realtime_sched: bool):
+    """Runs in each child before exec: die with the parent; in real-time mode
+    ask for SCHED_FIFO and a CPU of its own (2+ cores: firmware on the last,
+    plant on the one before), silently keeping normal scheduling if refused
+    (the stack reports what it got, see Stack.scheduling)."""
+    def setup():
+        try:
+            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+            libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG: no orphans
+        except OSError:
+            pass
+        if realtime_sched:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY[name]))
+            except (PermissionError, OSError):
+                pass
+            cpus = sorted(os.sched_getaffinity(0))
+            if len(cpus) >= 2:
+                try:
+                    os.sched_setaffinity(0, {cpus[-1] if name == "firmware" else cpus[-2]})
+                except OSError:
+                    pass
+    return setup
 
 
 class Stack:
     def __init__(self, *, lockstep: bool, gains: str = "default", payload: float | None = None,
                  interface: str | None = None, channel: str | None = None, node: int | None = None,
                  log_dir: Path | None = None, allow_real_network: bool = False,
-                 plant_extra: list[str] | None = None, firmware_extra: list[str] | None = None):
+                 plant_extra: list[str] | None = None, firmware_extra: list[str] | None = None,
+                 rtf: float | None = None, realtime_sched: bool = False):
+        """lockstep with rtf: paced to the wall clock at that real-time factor;
+        lockstep without: as fast as the loop runs; not lockstep: free-running
+        real time (realtime_sched asks for SCHED_FIFO and CPU affinity)."""
+        if payload is not None and not (math.isfinite(payload) and 0.0 <= payload <= 200.0):
+            raise ArmhilError(f"payload must be 0..200 kg, got {payload}")
+        if rtf is not None and not (lockstep and math.isfinite(rtf) and 0.0 < rtf <= 1000.0):
+            raise ArmhilError(f"the real-time factor paces lockstep and must be 0 < RTF <= 1000, got {rtf}")
         self.interface, self.channel = resolve(interface, channel)
         self.node = int(config.bus().get("node", 1)) if node is None else node
         self.lockstep = lockstep
+        self.rtf = rtf
+        self.realtime_sched = realtime_sched and not lockstep
         self.gains_name = gains
         self.gains = config.gains(gains)
         self.payload = payload
@@ -124,13 +176,42 @@ class Stack:
         self.plant_extra = list(plant_extra or [])       # e.g. fault injection flags
         self.firmware_extra = list(firmware_extra or [])
 
+    @property
+    def mode(self) -> str:
+        if not self.lockstep:
+            return "realtime"
+        return "lockstep" if self.rtf is None else f"paced lockstep at real-time factor {self.rtf:g}"
+
+    def scheduling(self) -> dict[str, str]:
+        """How each running child is scheduled, as the kernel says."""
+        out = {}
+        for name, p in self.procs.items():
+            try:
+                pol = os.sched_getscheduler(p.pid)
+                prio = os.sched_getparam(p.pid).sched_priority
+                cpus = sorted(os.sched_getaffinity(p.pid))
+            except OSError:
+                continue
+            kind = {os.SCHED_FIFO: f"SCHED_FIFO {prio}", os.SCHED_RR: f"SCHED_RR {prio}"}.get(
+                pol, "normal (SCHED_OTHER)")
+            out[name] = f"{kind}, CPU {','.join(map(str, cpus))}"
+        return out
+
+    def refuse_if_taken(self, bus: can.BusABC, listen_s: float = 0.3) -> None:
+        """On a shared bus (vcan0) another stack may already drive this node."""
+        s = read_status(bus, self.node, timeout_s=listen_s)
+        if s is not None:
+            raise ArmhilError(f"node {self.node} on {self.interface} {self.channel} already has a "
+                              f"firmware ({s['state']}, {s['mode']}): another stack is running; "
+                              "stop it, or start this one on another node (NODE=2)")
+
     def start(self, bus: can.BusABC, timeout_s: float = 60.0, enable: bool = True):
         """Start plant and firmware; enable the firmware once it reports IDLE
         (it holds the pose the plant starts in) and return its status."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
         cmds = {
             "plant": plant_cmd(self.interface, self.channel, self.node, self.lockstep,
-                               self.payload, self.allow) + self.plant_extra,
+                               self.payload, self.allow, self.rtf) + self.plant_extra,
             "firmware": firmware_cmd(self.interface, self.channel, self.node, self.lockstep,
                                      self.gains, self.robot, self.rates, self.allow,
                                      self.payload) + self.firmware_extra,
@@ -139,7 +220,7 @@ class Stack:
             log = open(self.log_dir / f"{name}.log", "w")
             self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                                 stdin=subprocess.DEVNULL,
-                                                preexec_fn=_die_with_parent)
+                                                preexec_fn=_child_setup(name, self.realtime_sched))
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.check_alive()
@@ -251,7 +332,7 @@ def cmd_demo(args) -> int:
     goals = read_goals(args.goals)
     robot = config.robot()
     stack = Stack(lockstep=True, gains=args.gains, payload=args.payload,
-                  allow_real_network=args.allow_real_network)
+                  allow_real_network=args.allow_real_network, log_dir=ROOT / "build" / "demo-logs")
     rrd = Path(args.rrd or ROOT / "build" / "demo.rrd")
     from .trace import Recorder
 
@@ -275,6 +356,7 @@ def cmd_demo(args) -> int:
         stack.stop()
         recorder.close()
         bus.shutdown()
+        write_manifest(rrd, samples=recorder.samples)
     ok = all((r["status"] == "reached") if r["expected"] == "reachable" else (r["status"] == "rejected")
              for r in rows)
     summary = {"goals": [{k: r[k] for k in ("goal", "status", "reason", "error_mm", "time_s")}
@@ -286,46 +368,118 @@ def cmd_demo(args) -> int:
     return 0 if ok else 1
 
 
+def shown(path: Path) -> str:
+    """A path as a user in the checkout types it."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def bus_words(interface: str, channel: str) -> str:
+    if interface == "udp_multicast":
+        port = config.bus().get("udp_port")
+        where = ("a private network namespace" if os.environ.get("ARMHIL_NETNS") == "1"
+                 else "THE REAL NETWORK (--allow-real-network)")
+        return f"udp_multicast {channel}:{port} inside {where}"
+    return f"{interface} {channel}"
+
+
+def _monitor(stack: Stack, bus, recorder, reporter: EventReporter, stop: dict,
+             say=print) -> None:
+    """Pump the bus until stop: trace every frame, say every event."""
+    last_check = 0.0
+    while not stop["now"]:
+        rx = bus.recv(timeout=0.2)
+        now = time.monotonic()
+        if now - last_check > 1.0:
+            stack.check_alive()
+            last_check = now
+        if rx is None:
+            continue
+        d = decode(rx, stack.node)
+        if d is None:
+            continue
+        recorder.feed(*d)
+        for line in reporter.feed(*d):
+            say(line, flush=True)
+
+
 def cmd_run(args) -> int:
-    stack = Stack(lockstep=False, gains=args.gains, payload=args.payload,
-                  allow_real_network=args.allow_real_network)
-    rrd = Path(args.rrd or ROOT / ".run" / "armhil.rrd")
+    from .rundir import new_session, point_latest, run_name
     from .trace import Recorder
 
+    name = run_name(args.run)
+    lockstep = args.mode == "lockstep"
+    rtf = None if not lockstep or args.rtf == 0 else args.rtf
+    stack = Stack(lockstep=lockstep, rtf=rtf, realtime_sched=not lockstep and args.sched == "fifo",
+                  gains=args.gains,
+                  payload=args.payload, allow_real_network=args.allow_real_network)
+    if args.rrd and Path(args.rrd).exists():
+        raise ArmhilError(f"{args.rrd} exists: a run never overwrites a recording "
+                          "(choose another RRD=, or leave RRD= out for a timestamped one)")
     bus = open_bus(stack.interface, stack.channel, allow_real_network=args.allow_real_network)
+    try:
+        stack.refuse_if_taken(bus)
+    except BaseException:
+        bus.shutdown()
+        raise
+    session = new_session(name)
+    stack.log_dir = session.dir
+    rrd = Path(args.rrd) if args.rrd else session.recording
     recorder = Recorder(rrd, flush_every=500)
+    point_latest(session, rrd)
+    reporter = EventReporter(stack.gains, recorder.clock)
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    t_wall = time.monotonic()
+    rc = 0
     try:
-        print(f"armhil: starting firmware and plant (real time) on {stack.interface} "
-              f"{stack.channel}, node {stack.node}, gains {stack.gains_name} ...", flush=True)
+        payload = stack.payload if stack.payload is not None else stack.robot["mass"]["ee_mass_kg"]
+        print(f"armhil: run '{name}': firmware and plant in {stack.mode}, gains {stack.gains_name}, "
+              f"payload {payload:g} kg\n"
+              f"armhil: on {bus_words(stack.interface, stack.channel)}, node {stack.node}; "
+              f"logs in {shown(session.dir)}", flush=True)
         stack.start(bus)
-        prefix = "scripts/armhil-ns exec -- " if os.environ.get("ARMHIL_NETNS") == "1" else ""
+        if not stack.lockstep:
+            for proc, how in stack.scheduling().items():
+                print(f"armhil: {proc} scheduling: {how}"
+                      + ("" if "FIFO" in how or not stack.realtime_sched
+                         else " (real-time priority not permitted here)"),
+                      flush=True)
+        run_opt = f" --run {name}" if name != "default" else ""  # a bus option: after the subcommand
+        ns = "scripts/armhil-ns exec" + run_opt + " -- " if os.environ.get("ARMHIL_NETNS") == "1" else ""
         print("armhil: running. From another terminal in this directory:\n"
-              f"    {prefix}.venv/bin/armctl goal 1.2 0.5 1.4 --wait\n"
-              f"    {prefix}.venv/bin/armctl status\n"
-              f"Recording set points and measured joints to {rrd}\n"
-              f"    (view: .venv/bin/rerun {rrd})\n"
-              "Ctrl-C stops everything.", flush=True)
-        last_check = 0.0
-        while not stop["now"]:
-            rx = bus.recv(timeout=0.2)
-            now = time.monotonic()
-            if now - last_check > 1.0:
-                stack.check_alive()
-                last_check = now
-            if rx is not None:
-                d = decode(rx, stack.node)
-                if d:
-                    recorder.feed(*d)
+              f"    .venv/bin/armctl goal 1.2 0.5 1.4 --wait{run_opt}\n"
+              f"    .venv/bin/armctl status{run_opt}\n"
+              + (f"    {ns}CMD ...      (any other tool, on the same bus)\n" if ns else "")
+              + f"armhil: recording to {shown(rrd)} (also .run/latest.rrd; view: .venv/bin/rerun "
+              ".run/latest.rrd)\n"
+              "armhil: every state change, fault and goal is printed below. Ctrl-C stops everything.",
+              flush=True)
+        _monitor(stack, bus, recorder, reporter, stop)
     except KeyboardInterrupt:
         pass
+    except ArmhilError as e:
+        print(f"armhil: error: {e}", file=sys.stderr, flush=True)
+        rc = 1
     finally:
         stack.stop()
         recorder.close()
         bus.shutdown()
-        print(f"armhil: stopped; recording in {rrd} ({recorder.samples} samples)")
-    return 0
+        write_manifest(rrd, samples=recorder.samples)
+        wall = time.monotonic() - t_wall
+        sim = (reporter.clock.step or 0) * DT_S
+        print(f"armhil: stopped after {sim:.1f} s simulated in {wall:.1f} s "
+              f"(real-time factor {sim / wall if wall > 0 else 0:.3f}"
+              + (f", lowest {reporter.rtf_min:.2f}" if reporter.rtf_min is not None else "") + "); "
+              f"faults: {', '.join(reporter.faults) or 'none'}; firmware deadline misses "
+              f"{reporter.misses_total}; plant late ticks {reporter.late_total}, slips "
+              f"{reporter.slips_total}\n"
+              f"armhil: recording {shown(rrd)} ({recorder.samples} samples; check: "
+              f".venv/bin/armctl verify {shown(rrd)})",
+              flush=True)
+    return rc
 
 
 def main(argv=None) -> int:
@@ -337,6 +491,17 @@ def main(argv=None) -> int:
         s.add_argument("--payload", type=float, default=None, help="end-effector mass, kg")
         s.add_argument("--rrd", default=None, help="Rerun recording to write")
         s.add_argument("--allow-real-network", action="store_true")
+        if name == "run":
+            s.add_argument("--run", default=None, help="name of this stack (default $ARMHIL_RUN, "
+                           "else 'default')")
+            s.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                           help="lockstep (default): the plant steps when the firmware has answered, "
+                           "paced to the wall clock at --rtf; realtime: both free-running at 1 kHz")
+            s.add_argument("--sched", choices=("fifo", "normal"), default="fifo",
+                           help="realtime: ask for SCHED_FIFO and a CPU per process where permitted "
+                           "(default), or keep normal scheduling, as an unprivileged user gets")
+            s.add_argument("--rtf", type=float, default=1.0,
+                           help="lockstep: real-time factor to pace to (default 1.0; 0: as fast as it runs)")
         if name == "demo":
             s.add_argument("--goals", default=str(ROOT / "configs" / "demo_path.csv"))
             s.add_argument("--summary", default=str(ROOT / "build" / "demo_summary.json"))
@@ -346,6 +511,12 @@ def main(argv=None) -> int:
                            help="simulated seconds to hold a reached goal before measuring "
                                 "its final error (default 0.5)")
     args = p.parse_args(argv)
+    if getattr(args, "rtf", None) is not None and not (math.isfinite(args.rtf) and 0 <= args.rtf <= 1000):
+        print(f"armhil: error: RTF must be 0..1000 (0: as fast as it runs), got {args.rtf}", file=sys.stderr)
+        return 2
+    if args.payload is not None and not (math.isfinite(args.payload) and 0 <= args.payload <= 200):
+        print(f"armhil: error: PAYLOAD must be 0..200 kg, got {args.payload}", file=sys.stderr)
+        return 2
     try:
         return cmd_demo(args) if args.cmd == "demo" else cmd_run(args)
     except ArmhilError as e:

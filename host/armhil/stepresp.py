@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from armproto import ArmhilError
-from .client import JT_ID_BASE, joint_target_frame, reason_name
+from armproto import ArmhilError, RejectedError
+from .client import ANSWER_TIMEOUT_S, JT_ID_BASE, firmware_frames, goal_event, joint_target_frame, no_answer
 from .metrics import StepMetrics, step_metrics
 from armproto.dbc import frames
 from armproto.ticks import DT_S, TickClock
@@ -35,23 +35,23 @@ class StepResult:
                 "peak_torque_nm": float(np.max(np.abs(self.torque))) if self.torque.size else None}
 
 
-def current_set_point(bus: can.BusABC, node: int, timeout_s: float = 5.0) -> list[float]:
+def current_set_point(bus: can.BusABC, node: int, timeout_s: float = ANSWER_TIMEOUT_S) -> list[float]:
     for name, sig in frames(bus, node, timeout_s):
         if name == "SETPOINT_TRACE":
             return [sig[f"SP_Q{j}"] for j in range(3)]
-    raise ArmhilError(f"no SETPOINT_TRACE from node {node} within {timeout_s:g} s "
-                      "(is the firmware enabled and tracing?)")
+    raise no_answer("step (no SETPOINT_TRACE: is the firmware running and tracing?)", node, timeout_s)
 
 
 def run_step(bus: can.BusABC, node: int, joint: int, amplitude: float, duration_s: float = 3.0,
-             seq: int = 0, wall_timeout_s: float = 120.0, on_sample=None) -> StepResult:
+             seq: int = 0, timeout_s: float = ANSWER_TIMEOUT_S, on_sample=None) -> StepResult:
     """Step joint by amplitude (rad) from its current set point; measure for duration_s
-    of simulated time. on_sample(name, signals) sees every frame (e.g. a Recorder)."""
+    of simulated time. on_sample(name, signals) sees every frame (e.g. a Recorder).
+    Gives up when the firmware has been silent for timeout_s of wall time."""
     if joint not in (0, 1, 2):
         raise ArmhilError(f"joint must be 0, 1 or 2, got {joint}")
     if not 0 < abs(amplitude) <= 2.0:
         raise ArmhilError(f"step amplitude must be 0 < |a| <= 2 rad, got {amplitude}")
-    q0 = current_set_point(bus, node)
+    q0 = current_set_point(bus, node, timeout_s)
     target = list(q0)
     target[joint] += amplitude
     seq &= 31
@@ -62,12 +62,12 @@ def run_step(bus: can.BusABC, node: int, joint: int, amplitude: float, duration_
     last_meas = None
     end_step = None
     done = False
-    for name, sig in frames(bus, node, wall_timeout_s, poll_s=0.5):
+    for name, sig in firmware_frames(bus, node, timeout_s):
         if on_sample:
             on_sample(name, sig)
         if name == "GOAL_STATUS" and int(sig["GS_GOAL_ID"]) == JT_ID_BASE + seq \
-                and int(sig["GS_STATUS"]) == 2:
-            raise ArmhilError(f"step rejected: {reason_name(int(sig['GS_REASON']))}")
+                and goal_event(sig).status in ("rejected", "aborted"):
+            raise RejectedError(f"step {goal_event(sig).describe()}")
         if name == "ENCODER_FEEDBACK":
             step_no = clock.on_encoder(int(sig["ENC_TICK"]))
             last_meas = sig[f"ENC_Q{joint}"]
@@ -87,7 +87,7 @@ def run_step(bus: can.BusABC, node: int, joint: int, amplitude: float, duration_
                 sp.append(v)
                 meas.append(last_meas)
     if not done:
-        raise ArmhilError(f"step not traced within {wall_timeout_s:g} s of wall time")
+        raise no_answer("step (the firmware went silent while the step ran)", node, timeout_s)
     if t_step is None or len(t) < 10:
         raise ArmhilError("the firmware never traced the stepped set point")
     # the sample at the step itself belongs to the old position: use it as y_start

@@ -220,15 +220,15 @@ def test_default_configuration_computed_load():
     load = computed_load()
     by_name = {r.name: r for r in load.rows}
     assert set(by_name) == {"ENCODER_FEEDBACK", "TORQUE_SETPOINT", "SETPOINT_TRACE",
-                            "FW_STATUS", "FW_COUNTERS", "PLANT_EE"}
+                            "FW_STATUS", "FW_COUNTERS", "PLANT_EE", "PLANT_STATUS"}
     assert {r.name for r in load.events} == {m.name for m in db().messages} - set(by_name)
     assert all(r.kbit_s == 0 for r in load.events)
-    # by hand: (1000 + 1000 + 500 + 10 + 10 + 100) frames/s x 135 bits = 353 700 bit/s
+    # by hand: (1000 + 1000 + 500 + 10 + 10 + 100 + 10) frames/s x 135 bits = 355 050 bit/s
     assert by_name["ENCODER_FEEDBACK"].kbit_s == pytest.approx(135.0)
     assert by_name["SETPOINT_TRACE"].percent == pytest.approx(6.75)
-    assert load.frames_per_s == pytest.approx(2620.0)
-    assert load.bits_per_s == pytest.approx(353_700.0)
-    assert load.percent == pytest.approx(35.37)
+    assert load.frames_per_s == pytest.approx(2630.0)
+    assert load.bits_per_s == pytest.approx(355_050.0)
+    assert load.percent == pytest.approx(35.505)
     assert load.percent <= 40.0, "issue 5: default configuration must stay <= 40 % of 1 Mbit/s"
 
 
@@ -236,7 +236,7 @@ def test_computed_load_scales_with_nodes_and_bitrate():
     base = computed_load().percent
     assert computed_load(nodes=2).percent == pytest.approx(2 * base)
     assert computed_load(bitrate=500_000).percent == pytest.approx(2 * base)
-    assert computed_load(nodes=3, bitrate=125_000).bits_per_s == pytest.approx(3 * 353_700.0)
+    assert computed_load(nodes=3, bitrate=125_000).bits_per_s == pytest.approx(3 * 355_050.0)
     with pytest.raises(ArmhilError):
         computed_load(nodes=17)
     with pytest.raises(ArmhilError):
@@ -324,10 +324,10 @@ def test_cli_computed_table_and_json():
     r = armctl()
     assert r.returncode == 0, r.stderr
     assert "ENCODER_FEEDBACK" in r.stdout and "event" in r.stdout
-    assert "computed worst case: 35.37 % of 1 Mbit/s" in r.stdout
+    assert "computed worst case: 35.51 % of 1 Mbit/s" in r.stdout
     r = armctl("--json", "--nodes", "2", "--bitrate", "1M")
     out = json.loads(r.stdout)
-    assert out["computed"]["total"]["percent"] == pytest.approx(70.74)
+    assert out["computed"]["total"]["percent"] == pytest.approx(71.01)
     assert out["computed"]["nodes"] == 2 and out["config_mismatches"] == []
 
 

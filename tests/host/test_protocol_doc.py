@@ -21,7 +21,7 @@ NODE_MASK = 0x00F
 # must have a GenMsgCycleTime and events must not, or the bus-load
 # computation would be wrong. A new message must be added to one of the two.
 CYCLIC = {"ENCODER_FEEDBACK", "TORQUE_SETPOINT", "SETPOINT_TRACE", "FW_STATUS", "FW_COUNTERS",
-          "PLANT_EE"}
+          "PLANT_EE", "PLANT_STATUS"}
 EVENT = {"ESTOP", "JOINT_TARGET", "CART_GOAL", "COMMAND", "PARAM_SET", "PARAM_GET",
          "GOAL_STATUS", "PARAM_ACK", "COMMAND_ACK"}
 

@@ -76,9 +76,7 @@ def test_estop_zero_torque_in_the_next_frame_and_restart_needs_clear_and_enable(
     node = stack.node
     bus.send(joint_target_frame(node, [0.5, 0.9, -1.0], "move"))
     frames(bus, node, lambda n, s: n == "TORQUE_SETPOINT" and abs(s["TQ_TAU0"]) > 1.0)
-    send_estop(bus, node)
-    seen = frames(bus, node, lambda n, s: n == "COMMAND_ACK" and int(s["CA_CODE"]) == 0)
-    assert int(seen[-1][1]["CA_STATE"]) == 4
+    assert send_estop(bus, node) == {"result": "ok", "state": "ESTOP"}   # its COMMAND_ACK
     later = [s for n, s in frames(bus, node, lambda n, s: n == "FW_STATUS") if n == "TORQUE_SETPOINT"]
     assert later, "no torque frame after the e-stop"
     for s in later:

@@ -808,6 +808,7 @@ void fw_ctrl_on_frame(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
     case ARM_FW_STATUS_FRAME_ID:
     case ARM_FW_COUNTERS_FRAME_ID:
     case ARM_PLANT_EE_FRAME_ID:
+    case ARM_PLANT_STATUS_FRAME_ID:
         return; /* frames this firmware sends, or telemetry for the host */
     default:
         reject(c, &c->cnt.unknown_id); /* an id of this node the DBC does not define */

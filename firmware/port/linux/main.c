@@ -92,6 +92,34 @@ static int64_t now_ns(void)
     return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
 }
 
+/* Real time: the firmware's 1 kHz timer keeps its own period but is
+ * phase-locked to the encoder stream, as a drive's control loop is locked to
+ * its SYNC or ADC sample. Each fresh encoder frame moves the next tick a
+ * quarter of the way towards arrival + SYNC_OFFSET (at most SYNC_MAX_SLEW of a
+ * period per frame), so each step works on a sample a few tens of
+ * microseconds old and its answer reaches the plant before the plant's next
+ * tick: one tick of loop delay, as in lockstep. Unlocked, the two clocks beat
+ * and the delay wanders between one and two ticks, which turns gains with
+ * little phase margin (kd*dt/I near 1) into a saturating limit cycle. A late
+ * or bursty frame can shift the phase only by the slew limit. */
+#define SYNC_OFFSET_NS 50000LL
+#define SYNC_MAX_SLEW_DIV 20
+
+static int64_t sync_phase(int64_t next, int64_t t_rx, int64_t period)
+{
+    int64_t err = next - (t_rx + SYNC_OFFSET_NS);   /* > 0: the tick comes too late */
+    err %= period;
+    if (err > period / 2) {
+        err -= period;
+    } else if (err < -period / 2) {
+        err += period;
+    }
+    int64_t slew = err / 4;
+    const int64_t lim = period / SYNC_MAX_SLEW_DIV;
+    slew = slew > lim ? lim : (slew < -lim ? -lim : slew);
+    return next - slew;
+}
+
 static void usage(FILE *to)
 {
     fputs("usage: armfw --can SPEC [options]\n"
@@ -334,6 +362,8 @@ int main(int argc, char **argv)
     unsigned long send_errors = 0;
     int rc = 0;
 
+    uint8_t last_enc_tick = 0;
+    bool had_encoder = false;
     while (!g_stop) {
         const int64_t now = now_ns();
         int64_t wait_us = lockstep ? 100000 : (next - now) / 1000;
@@ -344,6 +374,12 @@ int main(int argc, char **argv)
         const int r = fw_link_recv(link, &f, wait_us);
         if (r == 1) {
             fw_ctrl_on_frame(&cfg, &ctrl, &f, &out);
+            if (!lockstep && ctrl.have_encoder && (!had_encoder || ctrl.enc_tick != last_enc_tick)) {
+                /* A fresh encoder sample: pull the timer's phase towards it. */
+                next = sync_phase(next, now_ns(), period_ns);
+                last_enc_tick = ctrl.enc_tick;
+                had_encoder = true;
+            }
         } else if (r == -EBADMSG) {
             fw_ctrl_count_undecodable(&ctrl);
         } else if (r < 0 && r != -EINTR && r != -EAGAIN) {

@@ -51,8 +51,8 @@ def add_subparser(subparsers):
     p.add_argument("--max-percent", type=finite_float, default=None, metavar="P",
                    help="exit 1 if the computed (or measured) load exceeds P %% of the bus")
     p.add_argument("--json", action="store_true")
-    add_bus_options(p)
-    p.set_defaults(func=_do_busload)
+    add_bus_options(p, timeout=False)
+    p.set_defaults(func=_do_busload, uses_bus=lambda a: a.measure is not None)
 
 
 def _do_busload(args) -> int:

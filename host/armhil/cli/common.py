@@ -1,17 +1,33 @@
-"""Shared CLI pieces: one-line errors, number parsing, bus options."""
+"""Shared CLI pieces: one-line errors, number parsing, bus options, and
+joining the running stack's private network namespace by itself."""
 
 from __future__ import annotations
 
 import argparse
 import math
 import os
+import re
 import sys
 
-from armproto import ArmhilError
+from armproto import ROOT, ArmhilError, RejectedError
+
+#: What a negative number looks like on a command line: -1, -.5, -1e-3, -inf,
+#: -nan. argparse's own pattern misses the last three and takes them for
+#: options ("goal -inf 0 0": "unrecognized arguments").
+_NEGATIVE = re.compile(r"^-(\d+\.?\d*([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?|inf(inity)?|nan)$",
+                       re.IGNORECASE)
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that reports a bad argument as one line and exit code 2."""
+    """argparse that reports a bad argument as one line and exit code 2,
+    reads every negative number as a number, and never guesses an option
+    from its prefix (`--i` is not `--interface`)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE
 
     def error(self, message: str):
         sys.stderr.write(f"{self.prog}: error: {message}\n")
@@ -28,18 +44,30 @@ def finite_float(text: str) -> float:
     return v
 
 
-def node_id(text: str) -> int:
-    try:
-        v = int(text, 0)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"node id must be an integer 0..15: {text!r}") from None
-    if not 0 <= v <= 15:
-        raise argparse.ArgumentTypeError(f"node id must be 0..15, got {v}")
+def positive_float(text: str) -> float:
+    v = finite_float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
     return v
 
 
-def add_bus_options(p: argparse.ArgumentParser):
-    """-i/--interface and -c/--channel as in python-can's own tools."""
+def node_id(text: str) -> int:
+    from armproto.dbc import NODE_MASK
+
+    try:
+        v = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"node id must be an integer 0..{NODE_MASK}: {text!r}") from None
+    if not 0 <= v <= NODE_MASK:
+        raise argparse.ArgumentTypeError(f"node id must be 0..{NODE_MASK}, got {v}")
+    return v
+
+
+def add_bus_options(p: argparse.ArgumentParser, timeout: bool = True):
+    """-i/--interface and -c/--channel as in python-can's own tools, the node,
+    the named stack to join, and how long to wait for the firmware."""
+    from ..client import ANSWER_TIMEOUT_S
+
     g = p.add_argument_group("bus")
     g.add_argument("-i", "--interface", help="socketcan, udp_multicast or auto "
                    "(default: $ARMHIL_INTERFACE, else configs/bus.toml)")
@@ -47,8 +75,16 @@ def add_bus_options(p: argparse.ArgumentParser):
                    "(default: $ARMHIL_CHANNEL, else configs/bus.toml)")
     g.add_argument("--node", type=node_id, default=None,
                    help="node id of the arm, 0..15 (default: $ARMHIL_NODE, else configs/bus.toml)")
+    g.add_argument("--run", metavar="NAME", default=None,
+                   help="where the bus is a private namespace: the `make run RUN=NAME` stack to "
+                   "join (default: $ARMHIL_RUN, else the only one running)")
     g.add_argument("--allow-real-network", action="store_true",
                    help="let udp_multicast run while a non-loopback interface is up")
+    if timeout:
+        g.add_argument("--timeout", type=positive_float, default=ANSWER_TIMEOUT_S, metavar="S",
+                       help=f"give up when the firmware has not answered within S seconds of wall "
+                       f"time (default {ANSWER_TIMEOUT_S:g}); exit code 1")
+    p.set_defaults(uses_bus=True)
 
 
 def resolve_node(args) -> int:
@@ -62,6 +98,45 @@ def resolve_node(args) -> int:
             raise ArmhilError(f"ARMHIL_NODE: {e}") from None
     from armproto import config
     return int(config.bus().get("node", 1))
+
+
+def join_stack_namespace(args, argv: list[str]) -> None:
+    """Where the bus is udp_multicast and this process is not inside an
+    armhil namespace, run this same command again inside the running named
+    stack's namespace (scripts/armhil-ns exec), so that a user types plain
+    `armctl goal ...` in a second terminal. Returns only when no re-run is
+    needed; raises when there is no stack to join."""
+    from armproto import bus, netguard
+
+    if os.environ.get("ARMHIL_NETNS") == "1" or args.allow_real_network \
+            or netguard.allow_real_network_from_env():
+        return
+    interface, _ = bus.resolve(args.interface, args.channel)
+    if interface != "udp_multicast" or not netguard.interfaces_up_not_loopback():
+        return
+    import subprocess
+
+    from ..rundir import run_root
+
+    ns = ROOT / "scripts" / "armhil-ns"
+    os.environ["ARMHIL_RUN_ROOT"] = str(run_root())   # the same .run whatever the cwd
+    runs = subprocess.run([str(ns), "list"], capture_output=True, text=True).stdout.split()
+    name = args.run or os.environ.get("ARMHIL_RUN")
+    if name is None:
+        if not runs:
+            raise RejectedError("no armhil stack is running (start one with `make run`); "
+                                "its bus lives in a private network namespace")
+        if len(runs) > 1:
+            raise ArmhilError(f"several armhil stacks are running ({', '.join(runs)}): "
+                              "pick one with --run NAME")
+        name = runs[0]
+    elif name not in runs:
+        raise RejectedError(f"no armhil stack named {name!r} is running"
+                            + (f" (running: {', '.join(runs)})" if runs else "")
+                            + f"; start it with `make run RUN={name}`")
+    sys.stdout.flush()
+    os.execv(str(ns), [str(ns), "exec", "--run", name, "--",
+                       sys.executable, "-m", "armhil.cli.main", *argv])
 
 
 def open_bus(args):

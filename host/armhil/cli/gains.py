@@ -16,30 +16,64 @@ from .common import add_bus_options, finite_float, open_bus, resolve_node
 GAIN_NAMES = ("p", "i", "d", "i_clamp")
 
 
+UNITS = {"p": "N*m/rad", "i": "N*m/(rad*s)", "d": "N*m*s/rad", "i_clamp": "N*m"}
+FLAGS = {"p": "--kp", "i": "--ki", "d": "--kd", "i_clamp": "--i-clamp"}
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in (config.CONFIG_DIR / "gains").glob("*.toml"))
+
+
+def _limit_text(name: str) -> str:
+    """'0..30000 N*m/rad' from the firmware's own parameter table (one place)."""
+    from ..client import param_range
+
+    lo, hi = param_range(name)
+    return f"{lo:g}..{hi:g} {UNITS[name]}"
+
+
 def add_subparser(subparsers):
     p = subparsers.add_parser("gains", help="read, set and load PID gains over CAN",
-                              description=__doc__.split("\n\n")[0])
+                              description=__doc__,
+                              epilog="examples:\n  armctl gains get\n  armctl gains set 1 --kp 6000 "
+                              "--ki 2000 --kd 1000\n  armctl gains load seed-unloaded\n  armctl gains "
+                              "load-ros configs/ros/controller_settings.yaml\n  armctl gains list")
     sub = p.add_subparsers(dest="gains_cmd", metavar="ACTION", required=True)
 
-    g = sub.add_parser("get", help="show the active gains of every joint")
+    g = sub.add_parser("get", help="show the active gains of every joint",
+                       epilog="example:\n  armctl gains get --json")
     g.add_argument("--json", action="store_true")
     add_bus_options(g)
 
-    s = sub.add_parser("set", help="set gains of one joint (only those given)")
+    s = sub.add_parser("set", help="set gains of one joint (only those given)",
+                       description="Set the PID gains of one joint; each is checked by the "
+                       "firmware and read back.",
+                       epilog="example:\n  armctl gains set 2 --kp 3000 --kd 800 --i-clamp 200\n\n"
+                       "-i is the bus interface (as in python-can's tools); the integral gain is --ki.")
     s.add_argument("joint", type=int, choices=(0, 1, 2))
-    s.add_argument("--p", type=finite_float)
-    s.add_argument("--i", type=finite_float)
-    s.add_argument("--d", type=finite_float)
-    s.add_argument("--i-clamp", dest="i_clamp", type=finite_float)
+    for k in GAIN_NAMES:
+        s.add_argument(FLAGS[k], dest=k, type=finite_float, metavar="V",
+                       help=f"{k} gain, {_limit_text(k)}" if k != "i_clamp" else
+                       f"integral clamp, {_limit_text(k)} and at most the effort limit "
+                       "(0 switches the integral off, as in ros_control)")
     s.add_argument("--json", action="store_true")
     add_bus_options(s)
 
-    ld = sub.add_parser("load", help="load a preset from configs/gains (e.g. seed-unloaded)")
-    ld.add_argument("preset")
+    names = preset_names()
+    ld = sub.add_parser("load", help="load a preset from configs/gains",
+                        description="Load a gain preset (configs/gains/NAME.toml, or a path).",
+                        epilog="presets: " + ", ".join(names) + "\nexample:\n  armctl gains load seed-30kg")
+    ld.add_argument("preset", help="one of: " + ", ".join(names) + " (or a .toml path)")
     ld.add_argument("--json", action="store_true")
     add_bus_options(ld)
 
-    lr = sub.add_parser("load-ros", help="load a ros_control controller_settings.yaml")
+    ls = sub.add_parser("list", help="list the presets in configs/gains with their gains",
+                        epilog="example:\n  armctl gains list")
+    ls.add_argument("--json", action="store_true")
+    ls.set_defaults(uses_bus=False)
+
+    lr = sub.add_parser("load-ros", help="load a ros_control controller_settings.yaml",
+                        epilog="example:\n  armctl gains load-ros configs/ros/controller_settings.yaml")
     lr.add_argument("yaml_file")
     lr.add_argument("--json", action="store_true")
     add_bus_options(lr)
@@ -90,14 +124,15 @@ def ros_gains(path: str) -> dict[int, dict[str, float]]:
     return found
 
 
-def _apply(bus, node, joint: int, gains: dict[str, float]) -> dict[str, float]:
+def _apply(bus, node, joint: int, gains: dict[str, float], timeout_s: float) -> dict[str, float]:
     from ..client import set_param
 
     active = {}
     for k, v in gains.items():
         if v is None:
             continue
-        r = set_param(bus, node, joint, k, v, seq=joint * 16 + GAIN_NAMES.index(k))
+        r = set_param(bus, node, joint, k, v, seq=joint * 16 + GAIN_NAMES.index(k),
+                      timeout_s=timeout_s)
         if r["result"] != "ok":
             raise RejectedError(f"joint {joint} {k}={v:g} rejected: {r['result']} "
                               f"(active {k} is {r['value']:g})")
@@ -105,41 +140,51 @@ def _apply(bus, node, joint: int, gains: dict[str, float]) -> dict[str, float]:
     return active
 
 
-def _read_all(bus, node) -> dict[int, dict[str, float]]:
+def _read_all(bus, node, timeout_s: float) -> dict[int, dict[str, float]]:
     from ..client import get_param
 
     out = {}
     for j in range(3):
         out[j] = {}
         for k in GAIN_NAMES:
-            r = get_param(bus, node, j, k, seq=100 + j * 4 + GAIN_NAMES.index(k))
+            r = get_param(bus, node, j, k, seq=100 + j * 4 + GAIN_NAMES.index(k),
+                          timeout_s=timeout_s)
             if r["result"] != "ok":
                 raise ArmhilError(f"reading joint {j} {k} failed: {r['result']}")
             out[j][k] = r["value"]
     return out
 
 
-def _print(table: dict[int, dict[str, float]], as_json: bool):
+def _print(table: dict[int, dict[str, float]], as_json: bool, indent: str = ""):
     if as_json:
         print(json.dumps({str(j): g for j, g in table.items()}))
         return
-    print(f"{'joint':>5} {'p':>10} {'i':>10} {'d':>10} {'i_clamp':>10}")
+    print(indent + f"{'joint':>5} " + " ".join(f"{k + ' [' + UNITS[k] + ']':>20}" for k in GAIN_NAMES))
     for j, g in sorted(table.items()):
-        print(f"{j:>5} " + " ".join(f"{g.get(k, float('nan')):>10.4g}" for k in GAIN_NAMES))
+        print(indent + f"{j:>5} " + " ".join(f"{g.get(k, float('nan')):>20.6g}" for k in GAIN_NAMES))
 
 
 def _do_gains(args) -> int:
+    if args.gains_cmd == "list":
+        table = {n: config.gains(n) for n in preset_names()}
+        if args.json:
+            print(json.dumps(table))
+            return 0
+        for n, g in table.items():
+            print(f"{n}:")
+            _print({j: {k: float(g[k][j]) for k in GAIN_NAMES} for j in range(3)}, False, indent="  ")
+        return 0
     node = resolve_node(args)
     with open_bus(args) as bus:
         if args.gains_cmd == "get":
-            _print(_read_all(bus, node), args.json)
+            _print(_read_all(bus, node, args.timeout), args.json)
             return 0
         if args.gains_cmd == "set":
             gains = {k: getattr(args, k) for k in GAIN_NAMES}
             if all(v is None for v in gains.values()):
-                raise ArmhilError("nothing to set: give at least one of --p --i --d --i-clamp")
-            _apply(bus, node, args.joint, gains)
-            _print({args.joint: _read_all(bus, node)[args.joint]}, args.json)
+                raise ArmhilError("nothing to set: give at least one of --kp --ki --kd --i-clamp")
+            _apply(bus, node, args.joint, gains, args.timeout)
+            _print({args.joint: _read_all(bus, node, args.timeout)[args.joint]}, args.json)
             return 0
         if args.gains_cmd == "load":
             preset = config.gains(args.preset)
@@ -147,5 +192,5 @@ def _do_gains(args) -> int:
         else:
             table = ros_gains(args.yaml_file)
         # i_clamp last, so that it is checked against the new effort ceiling only
-        _print({j: _apply(bus, node, j, g) for j, g in sorted(table.items())}, args.json)
+        _print({j: _apply(bus, node, j, g, args.timeout) for j, g in sorted(table.items())}, args.json)
     return 0

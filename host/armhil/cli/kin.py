@@ -12,21 +12,15 @@ Python re-implementation. Exit codes: 0 ok, 1 unreachable (ik, ws), 2 bad input.
 from __future__ import annotations
 
 import json
-import re
 import sys
 
 from armproto import ArmhilError
+
 from .common import finite_float
-
-# argparse only takes "-1" and "-1.5" as negative numbers; the kinematics also
-# gets "-1e-3", "-.5", "-inf"... (the last then fails as non-finite, exit 2).
-_NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.I)
-
 
 
 def _leaf(sub, name: str, help_: str, names: tuple[str, str, str], unit: str):
     p = sub.add_parser(name, help=help_, description=help_)
-    p._negative_number_matcher = _NEGATIVE  # see _NEGATIVE
     for n in names:
         p.add_argument(n, type=finite_float, help=unit)
     p.add_argument("--links", nargs=3, type=finite_float, metavar=("L0", "L1", "L2"),
@@ -39,7 +33,6 @@ def add_subparser(subparsers):
     p = subparsers.add_parser("kin", help="kinematics of the firmware core (offline)",
                               description="Evaluate the firmware core's fixed-point "
                               "kinematics (build/libfwcore.so) for the configured arm.")
-    p._negative_number_matcher = _NEGATIVE
     sub = p.add_subparsers(dest="kin_command", metavar="{fk,ik,ws,jac}", required=True)
     _leaf(sub, "fk", "forward kinematics: EE position of joint angles",
           ("Q0", "Q1", "Q2"), "rad")

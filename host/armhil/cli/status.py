@@ -1,37 +1,52 @@
-"""armctl status: the firmware's heartbeat in words."""
+"""armctl status: the firmware's heartbeat (and the plant's) in words."""
 
 from __future__ import annotations
 
 import json
 
-from .common import add_bus_options, finite_float, open_bus, resolve_node
+from .common import add_bus_options, open_bus, resolve_node
+
+EXAMPLE = """examples:
+  armctl status
+  armctl status --json | jq .state
+
+exit codes: 0 a heartbeat came, 1 none within --timeout, 2 bad input"""
 
 
 def add_subparser(subparsers):
-    p = subparsers.add_parser("status", help="show the firmware's state and counters")
-    p.add_argument("--timeout", type=finite_float, default=1.0, metavar="S",
-                   help="wait this long for a heartbeat (default 1 s)")
+    p = subparsers.add_parser("status", help="show the firmware's state, fault and counters",
+                              description="Read the firmware's heartbeat (FW_STATUS), its "
+                              "counters by cause (FW_COUNTERS) and the plant's heartbeat "
+                              "(PLANT_STATUS), and say what to do about a fault.",
+                              epilog=EXAMPLE)
     p.add_argument("--json", action="store_true")
     add_bus_options(p)
     p.set_defaults(func=_do_status)
 
 
 def _do_status(args) -> int:
-    from ..client import read_counters, read_status
+    from ..client import no_answer, read_counters, read_plant_status, read_status
+    from ..explain import fault_text, state_words, way_out
 
     node = resolve_node(args)
     with open_bus(args) as bus:
         s = read_status(bus, node, args.timeout)
-        counters = read_counters(bus, node, max(args.timeout, 0.5)) if s else None
+        counters = read_counters(bus, node, args.timeout) if s else None
+        plant = read_plant_status(bus, node, args.timeout) if s else None
     if s is None:
-        print(f"armctl status: no heartbeat from node {node} within {args.timeout:g} s")
-        return 1
+        raise no_answer("status (no FW_STATUS heartbeat)", node, args.timeout)
     if counters:
         s.update(counters)   # full-width counters by cause replace the heartbeat's short ones
+    if plant:
+        s["plant"] = plant
     if args.json:
         print(json.dumps(s))
         return 0
-    print(f"node {node}: {s['state']} ({s['mode']}), fault {s['fault']}")
+    print(f"node {node}: {state_words(s['state'], s['fault'])}, {s['mode']}")
+    if s["fault"] != "NONE":
+        print(f"  fault {s['fault']}: {fault_text(s['fault'])}")
+    if (w := way_out(s["state"])) is not None:
+        print(f"  way out: {w}")
     print(f"  frames received {s['frames_rx']}, rejected {s['frames_rejected']}")
     if counters:
         print("  rejected by cause: "
@@ -41,4 +56,8 @@ def _do_status(args) -> int:
               f"repeated/stale/out of order {s['bad_sequence']}")
     print(f"  encoder frames lost {s['encoder_lost']}, deadline misses {s['deadline_misses']}"
           + (f", faults raised {s['faults']}" if counters else ""))
+    if plant:
+        print(f"  plant: {plant['mode']}, real-time factor {plant['rtf']:.3f}, late ticks "
+              f"{plant['late']}, slips {plant['slips']}, oldest torque {plant['torque_age_max']} "
+              f"tick(s), resends {plant['resends']}")
     return 0

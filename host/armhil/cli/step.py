@@ -6,15 +6,18 @@ from __future__ import annotations
 
 import json
 
-from .common import add_bus_options, finite_float, open_bus, resolve_node
+from .common import add_bus_options, finite_float, open_bus, positive_float, resolve_node
 
 
 def add_subparser(subparsers):
     p = subparsers.add_parser("step", help="step one joint and report its response metrics",
-                              description=__doc__)
+                              description=__doc__,
+                              epilog="examples:\n  armctl step 1 0.2\n  armctl step 0 -0.1 --duration 2 "
+                              "--back --json\n\nexit codes: 0 measured, 1 refused or no answer, 2 bad input")
     p.add_argument("joint", type=int, choices=(0, 1, 2))
-    p.add_argument("amplitude", type=finite_float, help="rad, relative to the current set point")
-    p.add_argument("--duration", type=finite_float, default=3.0, metavar="S",
+    p.add_argument("amplitude", type=finite_float,
+                   help="rad, relative to the current set point, 0 < |a| <= 2")
+    p.add_argument("--duration", type=positive_float, default=3.0, metavar="S",
                    help="simulated seconds to record after the step (default 3)")
     p.add_argument("--back", action="store_true", help="step back afterwards")
     p.add_argument("--json", action="store_true")
@@ -31,9 +34,10 @@ def _do_step(args) -> int:
 
     node = resolve_node(args)
     with open_bus(args) as bus:
-        r = run_step(bus, node, args.joint, args.amplitude, args.duration)
+        r = run_step(bus, node, args.joint, args.amplitude, args.duration, timeout_s=args.timeout)
         if args.back:
-            run_step(bus, node, args.joint, -args.amplitude, args.duration, seq=1)
+            run_step(bus, node, args.joint, -args.amplitude, args.duration, seq=1,
+                     timeout_s=args.timeout)
     d = r.as_dict()
     if args.json:
         print(json.dumps(d))

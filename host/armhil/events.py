@@ -1,0 +1,149 @@
+"""What happened on the bus, in the lines a person watching `make run` reads:
+state changes and faults (with the cause and the way out), goals, gain
+changes, and the emulator's own timing trouble (the plant falling behind,
+the firmware missing deadlines). Fed decoded frames; returns lines."""
+
+from __future__ import annotations
+
+import time
+
+from armproto.dbc import name_of
+from armproto.ticks import DT_S, TickClock
+
+from .client import PARAMS, fault_name, goal_event
+from .explain import fault_text, state_words, way_out
+
+#: Timing complaints are repeated at most this often (s of wall time).
+QUIET_S = 5.0
+#: Below this achieved real-time factor a paced run says the machine is busy.
+RTF_WARN = 0.9
+#: Real time: a torque older than this many ticks is worth a line.
+AGE_WARN = 3
+
+
+class EventReporter:
+    def __init__(self, gains: dict | None = None, clock: TickClock | None = None):
+        self.clock = clock or TickClock()
+        self.state = self.fault = None
+        self.goals: dict[int, str] = {}
+        # boot gains as the preset set them, so reading them back prints nothing
+        names = {v: k for k, v in PARAMS.items()}
+        self.params: dict[tuple[int, str], float] = {}
+        for k in ("p", "i", "d", "i_clamp"):
+            for j, v in enumerate((gains or {}).get(k, [])):
+                self.params[(j, k)] = float(v)
+        self._param_names = names
+        self.deadline_misses = None   # FS_DEADLINE_MISSES last seen (wraps at 256)
+        self.misses_total = 0
+        self.plant_last: dict | None = None
+        self.plant_status: dict | None = None   # the last PLANT_STATUS, in words
+        self.slips_total = self.late_total = 0
+        self.rtf_min = None
+        self.faults: list[str] = []
+        self._last_said: dict[str, float] = {}
+        self._pending: dict[str, int] = {"misses": 0, "late": 0, "slips": 0}
+
+    # -- helpers -------------------------------------------------------------------------
+    def _t(self) -> str:
+        step = self.clock.step
+        return f"[t={step * DT_S:9.3f} s]" if step is not None else "[t=    start  ]"
+
+    def _quiet(self, key: str) -> bool:
+        now = time.monotonic()
+        if now - self._last_said.get(key, -1e9) < QUIET_S:
+            return True
+        self._last_said[key] = now
+        return False
+
+    def timing_words(self) -> str:
+        """The emulator's own timing as last measured: what a fault may owe to a busy machine."""
+        p = self.plant_status or {}
+        parts = [f"firmware deadline misses {self.misses_total}"]
+        if p:
+            parts.append(f"plant real-time factor {p['rtf']:.2f}, fell behind {self.slips_total} "
+                         f"time(s), oldest torque applied {p['age']} tick(s)")
+        return "; ".join(parts)
+
+    # -- frames --------------------------------------------------------------------------
+    def feed(self, name: str, sig: dict) -> list[str]:
+        if name == "ENCODER_FEEDBACK":
+            self.clock.on_encoder(int(sig["ENC_TICK"]))
+            return []
+        handler = getattr(self, "_on_" + name.lower(), None)
+        return handler(sig) if handler else []
+
+    def _on_fw_status(self, sig) -> list[str]:
+        out = []
+        state = name_of("FW_STATUS", "FS_STATE", sig["FS_STATE"])
+        fault = fault_name(int(sig["FS_FAULT"]))
+        if (state, fault) != (self.state, self.fault):
+            if self.state is None:
+                line = f"{self._t()} firmware: {state_words(state, fault)}"
+            else:
+                line = f"{self._t()} firmware: {state_words(self.state, self.fault)} -> {state_words(state, fault)}"
+            if state == "FAULT":
+                self.faults.append(fault)
+                line += f": {fault_text(fault)}. Measured just before: {self.timing_words()}"
+            if state in ("FAULT", "ESTOP", "IDLE") and self.state == "ENABLED":
+                line += f". Way out: {way_out(state)}"
+            out.append(line)
+            self.state, self.fault = state, fault
+        misses = int(sig["FS_DEADLINE_MISSES"])
+        if self.deadline_misses is not None:
+            d = (misses - self.deadline_misses) % 256
+            self.misses_total += d
+            self._pending["misses"] += d
+        self.deadline_misses = misses
+        if self._pending["misses"] and not self._quiet("misses"):
+            out.append(f"{self._t()} firmware: {self._pending['misses']} missed control "
+                       f"deadline(s) since the last report ({self.misses_total} in all)")
+            self._pending["misses"] = 0
+        return out
+
+    def _on_goal_status(self, sig) -> list[str]:
+        ev = goal_event(sig)
+        if self.goals.get(ev.goal_id) == ev.status:
+            return []          # the heartbeat repeats the last status
+        self.goals[ev.goal_id] = ev.status
+        return [f"{self._t()} goal {ev.goal_id}: {ev.describe()}"]
+
+    def _on_param_ack(self, sig) -> list[str]:
+        if int(sig["PA_RESULT"]) != 0:
+            return []
+        key = (int(sig["PA_JOINT"]), self._param_names.get(int(sig["PA_PARAM"]), str(sig["PA_PARAM"])))
+        value = float(sig["PA_VALUE"])
+        if self.params.get(key) == value:
+            return []
+        self.params[key] = value
+        return [f"{self._t()} parameter: joint {key[0]} {key[1]} = {value:g}"]
+
+    def _on_plant_status(self, sig) -> list[str]:
+        out = []
+        cur = {"late": int(sig["PL_LATE"]), "slips": int(sig["PL_SLIPS"])}
+        mode = name_of("PLANT_STATUS", "PL_MODE", sig["PL_MODE"])
+        rtf = float(sig["PL_RTF"])
+        if self.plant_last is not None:
+            for k, mod in (("late", 65536), ("slips", 256)):
+                d = (cur[k] - self.plant_last[k]) % mod
+                self._pending[k] += d
+                if k == "late":
+                    self.late_total += d
+                else:
+                    self.slips_total += d
+            if mode != "LOCKSTEP" and rtf > 0 and self.state == "ENABLED":
+                self.rtf_min = rtf if self.rtf_min is None else min(self.rtf_min, rtf)
+        self.plant_last = cur
+        if (self._pending["slips"] or (mode == "PACED" and rtf < RTF_WARN)) and not self._quiet("plant"):
+            slips = self._pending["slips"]
+            out.append(f"{self._t()} plant: real-time factor {rtf:.2f}"
+                       + (f", fell behind {slips} time(s)" if slips else "")
+                       + ": the machine is busy"
+                       + ("; simulated time runs slower, the loop stays closed each tick"
+                          if mode == "PACED" else ""))
+            self._pending["late"] = self._pending["slips"] = 0
+        age = int(sig["PL_TORQUE_AGE_MAX"])
+        self.plant_status = {"mode": mode, "rtf": rtf, "age": age}
+        if mode == "REALTIME" and age > AGE_WARN and not self._quiet("age"):
+            out.append(f"{self._t()} plant: a torque set point {age} ticks old was applied "
+                       "(the firmware answered late: a loop delay the gains must tolerate)")
+        return out
