@@ -56,3 +56,9 @@ def make_stack(bus_channel, tmp_path):
     for stack, bus in made:
         stack.stop()
         bus.shutdown()
+
+
+@pytest.fixture
+def lockstep_stack(make_stack):
+    """Firmware + plant in lockstep on a fresh group, and a host bus on it."""
+    return make_stack(lockstep=True)

@@ -428,10 +428,16 @@ def raw_sqrt(x: Iterable[int]) -> np.ndarray:
     return out
 
 
+def param_info() -> dict[str, dict]:
+    """Interim copy of the firmware's parameter table (ctrl.c): name -> unit,
+    per_joint, min, max. To be read from the core's own table."""
+    rows = [("p", "N*m/rad", True, 0.0, 30000.0), ("i", "N*m/(rad*s)", True, 0.0, 30000.0),
+            ("d", "N*m*s/rad", True, 0.0, 30000.0), ("i_clamp", "N*m", True, 0.0, 3000.0),
+            ("effort_limit", "N*m", True, 0.0, 3000.0), ("d_filter_hz", "Hz", True, 0.0, 500.0),
+            ("d_on_measurement", "0/1", True, 0.0, 1.0), ("gravity_comp", "0/1", False, 0.0, 1.0),
+            ("payload_kg", "kg", False, 0.0, 200.0), ("max_speed", "rad/s", False, 0.01, 20.0)]
+    return {n: {"unit": u, "per_joint": pj, "min": lo, "max": hi} for n, u, pj, lo, hi in rows}
+
+
 def param_limits() -> dict[str, tuple[float, float]]:
-    """Interim copy of the firmware's parameter ranges (ctrl.c), to be read
-    from the core's parameter table."""
-    return {"p": (0.0, 30000.0), "i": (0.0, 30000.0), "d": (0.0, 30000.0),
-            "i_clamp": (0.0, 3000.0), "effort_limit": (0.0, 3000.0), "d_filter_hz": (0.0, 500.0),
-            "d_on_measurement": (0.0, 1.0), "gravity_comp": (0.0, 1.0), "payload_kg": (0.0, 200.0),
-            "max_speed": (0.01, 20.0)}
+    return {n: (i["min"], i["max"]) for n, i in param_info().items()}

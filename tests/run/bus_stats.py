@@ -1,7 +1,8 @@
 """A listener on a running stack's bus: what the arm did for S seconds of
 wall time, measured from the frames (python-can + the DBC), as JSON.
 
-    python tests/run/bus_stats.py --seconds 10 [--node 1]
+    python tests/run/bus_stats.py --ticks 10000 [--node 1]   (simulated ticks)
+    python tests/run/bus_stats.py --seconds 10 [--node 1]   (wall seconds)
 
 Run it on the stack's bus (scripts/armhil-ns exec --run NAME -- ...).
 """
@@ -18,7 +19,9 @@ from armproto.dbc import decode, name_of
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, required=True)
+    ap.add_argument("--seconds", type=float, default=None)
+    ap.add_argument("--ticks", type=int, default=None)
+    ap.add_argument("--wall-limit", type=float, default=600.0)
     ap.add_argument("--node", type=int, default=1)
     ap.add_argument("--effort", type=float, default=3000.0)
     a = ap.parse_args()
@@ -30,8 +33,8 @@ def main() -> int:
     plant = []
     bus = open_bus()
     try:
-        end = time.monotonic() + a.seconds
-        while time.monotonic() < end:
+        end = time.monotonic() + (a.seconds if a.seconds is not None else a.wall_limit)
+        while time.monotonic() < end and (a.ticks is None or len(q[0]) < a.ticks):
             rx = bus.recv(timeout=0.1)
             if rx is None or (d := decode(rx, a.node)) is None:
                 continue

@@ -37,7 +37,9 @@ def add_subparser(subparsers):
         "busload", help="bus load: worst case from the DBC, or measured on the bus",
         description="Compute the worst-case load of the DBC's cyclic messages on a classical "
         "CAN bus (bit stuffing included), and with --measure S listen for S seconds and cost "
-        "every frame by its exact stuffed length.")
+        "every frame by its exact stuffed length.",
+        epilog="examples:\n  armctl busload\n  armctl busload --nodes 4 --bitrate 500k\n"
+        "  armctl busload --measure 5      (on a running stack's bus)")
     p.add_argument("--bitrate", type=bitrate, default=1_000_000, metavar="B",
                    help="bus bit rate, e.g. 1M, 500k (default 1M)")
     p.add_argument("--nodes", type=node_count, default=1, metavar="N",

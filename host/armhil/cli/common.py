@@ -29,6 +29,13 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE
 
+    def _parse_optional(self, arg_string):
+        # "-inf" would otherwise be read as "-i nf" (short options take
+        # attached values); no option of armctl looks like a number.
+        if _NEGATIVE.match(arg_string) and arg_string not in self._option_string_actions:
+            return None
+        return super()._parse_optional(arg_string)
+
     def error(self, message: str):
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(2)
@@ -51,6 +58,22 @@ def positive_float(text: str) -> float:
     return v
 
 
+INTERFACES = ("auto", "socketcan", "udp_multicast", "virtual")
+
+
+def interface_name(text: str) -> str:
+    if text not in INTERFACES:
+        hint = ""
+        try:
+            float(text)
+            hint = " (-i is the bus interface, as in python-can's tools; the integral gain is --ki)"
+        except ValueError:
+            pass
+        raise argparse.ArgumentTypeError(f"unsupported interface {text!r}: use "
+                                         f"{', '.join(INTERFACES[:3])}{hint}")
+    return text
+
+
 def node_id(text: str) -> int:
     from armproto.dbc import NODE_MASK
 
@@ -69,7 +92,7 @@ def add_bus_options(p: argparse.ArgumentParser, timeout: bool = True):
     from ..client import ANSWER_TIMEOUT_S
 
     g = p.add_argument_group("bus")
-    g.add_argument("-i", "--interface", help="socketcan, udp_multicast or auto "
+    g.add_argument("-i", "--interface", type=interface_name, help="socketcan, udp_multicast or auto "
                    "(default: $ARMHIL_INTERFACE, else configs/bus.toml)")
     g.add_argument("-c", "--channel", help="vcan0, can0 or a multicast group "
                    "(default: $ARMHIL_CHANNEL, else configs/bus.toml)")

@@ -19,8 +19,13 @@ from armproto import ArmhilError
 from .common import finite_float
 
 
+EXAMPLES = {"fk": "armctl kin fk 0 0.6 -1.2", "ik": "armctl kin ik 1.2 0.5 1.4 --json",
+            "ws": "armctl kin ws 0 -2 1", "jac": "armctl kin jac 0 0.6 -1.2 --qdot 0.1 0 0"}
+
+
 def _leaf(sub, name: str, help_: str, names: tuple[str, str, str], unit: str):
-    p = sub.add_parser(name, help=help_, description=help_)
+    p = sub.add_parser(name, help=help_, description=help_,
+                       epilog=f"example:\n  {EXAMPLES[name]}\n\nexit codes: 0 ok, 1 unreachable, 2 bad input")
     for n in names:
         p.add_argument(n, type=finite_float, help=unit)
     p.add_argument("--links", nargs=3, type=finite_float, metavar=("L0", "L1", "L2"),
@@ -32,7 +37,8 @@ def _leaf(sub, name: str, help_: str, names: tuple[str, str, str], unit: str):
 def add_subparser(subparsers):
     p = subparsers.add_parser("kin", help="kinematics of the firmware core (offline)",
                               description="Evaluate the firmware core's fixed-point "
-                              "kinematics (build/libfwcore.so) for the configured arm.")
+                              "kinematics (build/libfwcore.so) for the configured arm.",
+                              epilog="examples:\n  " + "\n  ".join(EXAMPLES.values()))
     sub = p.add_subparsers(dest="kin_command", metavar="{fk,ik,ws,jac}", required=True)
     _leaf(sub, "fk", "forward kinematics: EE position of joint angles",
           ("Q0", "Q1", "Q2"), "rad")

@@ -13,7 +13,7 @@ from armproto import ArmhilError
 from .. import __version__
 from .common import Parser, join_stack_namespace
 
-SUBCOMMANDS = ("goal", "status", "state", "gains", "step", "kin", "busload", "verify")
+SUBCOMMANDS = ("goal", "status", "state", "gains", "param", "step", "kin", "busload", "verify")
 
 EPILOG = """examples:
   armctl goal 1.2 0.5 1.4 --wait      move the tip there and report the error

@@ -1,0 +1,41 @@
+"""Fixtures of the make-run tests (helpers in makerun.py)."""
+
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from makerun import MakeRun
+
+
+@pytest.fixture
+def make_run(tmp_path):
+    """make_run(name, *VARS) -> a started MakeRun (stopped at teardown)."""
+    runs = []
+    root = tmp_path / "run"
+
+    def start(name: str, *make_vars: str) -> MakeRun:
+        r = MakeRun(root, name, *make_vars).start()
+        runs.append(r)
+        return r
+
+    start.root = root
+    yield start
+    for r in runs:
+        r.stop()
+
+
+@pytest.fixture
+def busy_loops():
+    """busy_loops(n): n CPU-bound processes (a user's busy laptop), killed at teardown."""
+    procs = []
+
+    def start(n: int):
+        for _ in range(n):
+            procs.append(subprocess.Popen(["sh", "-c", "while :; do :; done"]))
+
+    yield start
+    for p in procs:
+        p.kill()
+        p.wait()
