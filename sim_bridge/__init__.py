@@ -2,7 +2,7 @@
 
 Modules (pybullet is imported only by `sim_bridge.plant`):
 
-- `sim_bridge.urdf`: the URDF, generated from configs/robot.toml.
+- `sim_bridge.urdf`: the URDF (armproto.urdf generates it from configs/robot.toml).
 - `sim_bridge.plant`: `Plant`, the PyBullet model (no CAN). API in its docstring.
 - `sim_bridge.bridge`: `run_bridge(bus, plant, ...)`, the CAN loop (lockstep or real time).
 - `sim_bridge.faults`: fault injection (lost, corrupt, duplicate, late frames; frozen or

@@ -11,6 +11,7 @@ share, so that neither imports the other:
   armproto.netguard the isolation guard: udp_multicast only where loopback is
                     the only interface up
   armproto.config   configs/*.toml (command line > environment > file)
+  armproto.urdf     the arm's URDF, generated from configs/robot.toml (plant and tracer)
   armproto.errors   the error base every armhil tool reports with
 """
 
