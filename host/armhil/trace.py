@@ -58,6 +58,14 @@ GOAL_COLOURS = {"sent": (160, 160, 160), "accepted": (255, 200, 0), "reached": (
                 "rejected": (220, 40, 40), "aborted": (220, 40, 40)}
 
 
+#: One sim step in integer nanoseconds (float seconds would round unevenly on the timeline).
+DT_NS = round(DT_S * 1e9)
+
+
+def sim_times(steps: np.ndarray) -> np.ndarray:
+    return (np.asarray(steps, dtype=np.int64) * DT_NS).astype("timedelta64[ns]")
+
+
 class _Rows:
     """Buffered frames of one message: sim steps and payloads (raw path) or
     decoded values (decoded path), in arrival order."""
@@ -277,7 +285,7 @@ class Tracer(can.Listener):
     # ---- events ---------------------------------------------------------
 
     def _at_now(self):
-        self.rec.set_time(bp.TIMELINE, duration=(self.clock.step or 0) * DT_S)
+        self.rec.set_time(bp.TIMELINE, duration=np.timedelta64((self.clock.step or 0) * DT_NS, "ns"))
 
     def _text(self, text: str, level: str = "INFO"):
         import rerun as rr
@@ -393,7 +401,7 @@ class Tracer(can.Listener):
             if not len(rows):
                 continue
             steps, vals = rows.take(msg, signals)
-            index = [rr.TimeColumn(bp.TIMELINE, duration=steps * DT_S)]
+            index = [rr.TimeColumn(bp.TIMELINE, duration=sim_times(steps))]
             for j in range(bp.NJ):
                 self.rec.send_columns(bp.series_entity(j, kind), indexes=index,
                                       columns=rr.Scalars.columns(scalars=vals[j]))
@@ -401,10 +409,10 @@ class Tracer(can.Listener):
             if kind == "measured" and self.arm is not None:
                 keep = steps % self.pose_divider == 0
                 if keep.any():
-                    self.arm.pose_columns(self.rec, steps[keep] * DT_S, [v[keep] for v in vals])
+                    self.arm.pose_columns(self.rec, sim_times(steps[keep]), [v[keep] for v in vals])
         if len(self._ee):
             steps, (x, y, z) = self._ee.take(*EE)
-            self.rec.send_columns(bp.EE_TRAIL, indexes=[rr.TimeColumn(bp.TIMELINE, duration=steps * DT_S)],
+            self.rec.send_columns(bp.EE_TRAIL, indexes=[rr.TimeColumn(bp.TIMELINE, duration=sim_times(steps))],
                                   columns=rr.Points3D.columns(positions=np.column_stack([x, y, z])))
             self.written["ee"] += len(steps)
         self._pending = 0

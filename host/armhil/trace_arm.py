@@ -56,13 +56,13 @@ class ArmModel:
     def collision_paths(self) -> list[str]:
         return [f"{self.root}/collision_geometries"]
 
-    def pose_columns(self, rec, t_s: np.ndarray, q: list[np.ndarray]):
-        """Send the joints' transforms at times t_s (s) for angles q[j] (rad)."""
+    def pose_columns(self, rec, t: np.ndarray, q: list[np.ndarray]):
+        """Send the joints' transforms at sim times t (timedelta64) for angles q[j] (rad)."""
         import rerun as rr
 
-        if len(t_s) == 0:
+        if len(t) == 0:
             return
-        index = [rr.TimeColumn("sim_time", duration=t_s)]
+        index = [rr.TimeColumn("sim_time", duration=t)]
         for joint, qj in zip(self.joints, q):
             cols = joint.compute_transform_columns(np.asarray(qj, dtype=np.float64), clamp=False)
             rec.send_columns(JOINT_ENTITY.format(name=joint.name), indexes=index, columns=cols)

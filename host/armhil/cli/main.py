@@ -8,7 +8,8 @@ import traceback
 from .. import ArmhilError, __version__
 from .common import Parser
 
-SUBCOMMANDS = ("goal", "status", "state", "gains", "step", "kin", "busload")
+SUBCOMMANDS = ("goal", "status", "state", "gains", "step", "kin", "busload", "monitor", "trace",
+               "log", "replay")
 
 
 def build_parser() -> Parser:

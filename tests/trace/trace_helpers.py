@@ -1,0 +1,90 @@
+"""Reading armhil recordings and CAN logs back for the trace tests, independently
+of the tracer: Rerun's own RRD reader, python-can's LogReader, cantools."""
+
+from __future__ import annotations
+
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+import can
+import numpy as np
+
+from armproto.dbc import NODE_MASK, db
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def rerun_bin() -> str:
+    import rerun_cli
+    return str(Path(rerun_cli.__file__).parent / "rerun")
+
+
+def verify(rrd: Path):
+    r = subprocess.run([rerun_bin(), "rrd", "verify", str(rrd)], capture_output=True, text=True,
+                       env={"RERUN_APP_ONLY": "true", "PATH": "/usr/bin:/bin"}, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def read_rrd(rrd: Path) -> dict[str, dict[str, list]]:
+    """entity path -> column name -> values, temporal rows sorted by sim_time
+    (static rows under the key 'static:' + column)."""
+    from rerun.chunk import RrdReader
+
+    rows: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    for chunk in RrdReader(str(rrd)).stream().to_chunks():
+        rb = chunk.to_record_batch()
+        for name in rb.schema.names:
+            if name == "rerun.controls.RowId":
+                continue
+            key = ("static:" + name) if chunk.is_static else name
+            rows[chunk.entity_path][key].extend(rb.column(name).to_pylist())
+    out = {}
+    for entity, cols in rows.items():
+        if "sim_time" in cols:
+            order = np.argsort(np.asarray([t for t in cols["sim_time"]], dtype="timedelta64[ns]")
+                               .astype(np.int64), kind="stable")
+            cols = {k: ([v[i] for i in order] if len(v) == len(order) else v) for k, v in cols.items()}
+        out[entity] = dict(cols)
+    return out
+
+
+def blueprint_count(rrd: Path) -> int:
+    from rerun.chunk import RrdReader
+    return len(RrdReader(str(rrd)).blueprints())
+
+
+def series(rec: dict, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """(sim_time in ns, scalar values) of a Scalars entity."""
+    cols = rec[entity]
+    t = np.asarray(cols["sim_time"], dtype="timedelta64[ns]").astype(np.int64)
+    v = np.asarray([x[0] for x in cols["Scalars:scalars"]], dtype=np.float64)
+    return t, v
+
+
+def log_frames(path: Path, node: int) -> list[can.Message]:
+    """The node's frames in a CAN log (python-can's reader for the suffix)."""
+    with can.LogReader(str(path)) as reader:
+        return [m for m in reader if not m.is_error_frame and not m.is_extended_id
+                and m.arbitration_id & NODE_MASK == node]
+
+
+def decoded(frames: list[can.Message], message: str) -> list[dict]:
+    """cantools' decoding (frame by frame) of the frames of one message."""
+    m = db().get_message_by_name(message)
+    return [m.decode(bytes(f.data), decode_choices=False) for f in frames
+            if f.arbitration_id & ~NODE_MASK == m.frame_id]
+
+
+class Counter(can.Listener):
+    """Counts every frame by message name (an independent witness of the bus)."""
+
+    def __init__(self, node: int):
+        self.node, self.by_name = node, defaultdict(int)
+        self.ids = {m.frame_id: m.name for m in db().messages}
+
+    def on_message_received(self, msg):
+        if not msg.is_extended_id and msg.arbitration_id & NODE_MASK == self.node:
+            name = self.ids.get(msg.arbitration_id & ~NODE_MASK)
+            if name:
+                self.by_name[name] += 1
