@@ -58,6 +58,8 @@ GOAL_COLOURS = {"sent": (160, 160, 160), "accepted": (255, 200, 0), "reached": (
                 "rejected": (220, 40, 40), "aborted": (220, 40, 40)}
 
 
+#: How far ahead of the latest encoder tick a trace frame's tick may be (see _place).
+AHEAD_TICKS = 8
 #: One sim step in integer nanoseconds (float seconds would round unevenly on the timeline).
 DT_NS = round(DT_S * 1e9)
 
@@ -254,11 +256,17 @@ class Tracer(can.Listener):
                 if delta > 1:
                     self.encoder_gaps += delta - 1
             step = self.clock.on_encoder(tick)
+        elif self.clock.step is None:
+            self.unplaced[kind] += 1
+            return None
         else:
-            step = self.clock.place(tick)
-            if step is None:
-                self.unplaced[kind] += 1
-                return None
+            # A set point or torque frame answers an encoder frame, but two
+            # senders' datagrams can reach this socket out of order: the
+            # answer to tick T may come before encoder frame T itself. A tick
+            # just ahead of the latest encoder tick is that near future, not
+            # a frame from 127 ticks ago (TickClock.place's reading).
+            ahead = (tick - self.clock.last) % TICK_MOD
+            step = self.clock.step + ahead if ahead <= AHEAD_TICKS else self.clock.place(tick)
         if self.decimate > 1 and step % self.decimate:
             self.decimated[kind] += 1
             return None

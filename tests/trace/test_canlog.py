@@ -1,0 +1,94 @@
+"""CAN logs: written during a run, read back with can.LogReader and decoded by
+cantools to what was sent, replayed by `armctl replay` onto a bus where a
+listener sees the same frames, and `armctl trace --from` gives the live
+trace's series. Every format python-can writes for us round-trips."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import can
+import numpy as np
+import pytest
+
+from armproto.bus import open_bus
+from armproto.dbc import encode
+from trace_helpers import ROOT, decoded, log_frames, read_rrd, series
+
+from conftest import GAIN, GOALS
+
+ARMCTL = [sys.executable, "-m", "armhil.cli.main"]
+
+
+def frame_key(m: can.Message):
+    return (m.arbitration_id, m.is_extended_id, bytes(m.data))
+
+
+def test_can_log_decodes_to_what_was_sent(traced_run):
+    frames = log_frames(traced_run.canlog, traced_run.node)
+    assert len(frames) == sum(traced_run.counter.by_name.values())
+    goals = decoded(frames, "CART_GOAL")
+    assert [g["GOAL_ID"] for g in goals] == [k + 1 for k in range(len(GOALS))]
+    # The wire's resolution is 0.1 mm (GOAL_* scale in the DBC).
+    np.testing.assert_allclose([(g["GOAL_X"], g["GOAL_Y"], g["GOAL_Z"]) for g in goals], GOALS,
+                               rtol=0, atol=1e-9)
+    sets = decoded(frames, "PARAM_SET")
+    assert [(s["PS_JOINT"], s["PS_PARAM"], s["PS_VALUE"]) for s in sets] == [(GAIN[0], 0, GAIN[2])]
+
+
+def test_replay_and_trace_from_log_match_the_live_run(traced_run, tmp_path):
+    frames = log_frames(traced_run.canlog, traced_run.node)
+    # Replay onto a fresh group (or vcan0, where the live run has ended) and listen there.
+    channel = traced_run.channel
+    if traced_run.interface == "udp_multicast":
+        channel = "239.74.250.17" if channel != "239.74.250.17" else "239.74.250.18"
+    got = []
+    with open_bus(traced_run.interface, channel) as listener:
+        notifier = can.Notifier(listener, [got.append], timeout=0.1)
+        r = subprocess.run(ARMCTL + ["replay", str(traced_run.canlog), "--fast", "-i",
+                                     traced_run.interface, "-c", channel],
+                           capture_output=True, text=True, timeout=300, cwd=ROOT)
+        time.sleep(1.0)
+        notifier.stop()
+    assert r.returncode == 0, r.stderr
+    assert f"{len(frames)} frames" in r.stdout
+    assert [frame_key(m) for m in got] == [frame_key(m) for m in frames]
+
+    out = tmp_path / "offline.rrd"
+    r = subprocess.run(ARMCTL + ["trace", "--from", str(traced_run.canlog), "--save", str(out),
+                                 "--node", str(traced_run.node)],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    live, offline = read_rrd(traced_run.rrd), read_rrd(out)
+    for j in range(3):
+        for kind in ("set_point", "measured", "torque"):
+            entity = f"/arm/joint_{j}/{kind}"
+            for a, b in zip(series(live, entity), series(offline, entity)):
+                np.testing.assert_array_equal(a, b)
+    assert live["/events"]["TextLog:text"] == offline["/events"]["TextLog:text"]
+
+
+FORMATS = [".blf", ".asc", ".log", ".csv", ".trc", ".mf4"]
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+def test_every_format_round_trips_armhil_frames(suffix, tmp_path):
+    from armhil.canlog import CanLog, read_log
+
+    sent = [encode("ENCODER_FEEDBACK", 1, ENC_TICK=k % 128, ENC_Q0=0.001 * k, ENC_Q1=-0.5,
+                   ENC_Q2=1.25) for k in range(300)]
+    sent += [encode("COMMAND", 3, CMD_CODE=1, CMD_SEQ=7), encode("ESTOP", 0, ESTOP_REQUEST=1)]
+    for k, m in enumerate(sent):
+        m.timestamp = 1000.0 + k * 0.001
+    log = CanLog(tmp_path / f"x{suffix}")
+    for m in sent:
+        log.on_message_received(m)
+    log.stop()
+    back = list(read_log(tmp_path / f"x{suffix}"))
+    assert [frame_key(m) for m in back] == [frame_key(m) for m in sent]
+    # Some formats keep times relative to the first frame: the spacing is what replay uses.
+    rel = lambda ms: np.asarray([m.timestamp for m in ms]) - ms[0].timestamp  # noqa: E731
+    np.testing.assert_allclose(rel(back), rel(sent), rtol=0, atol=2e-6)
