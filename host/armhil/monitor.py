@@ -73,7 +73,8 @@ class MonitorState:
                 continue
             c.update({COUNTER_NAMES[k]: int(v) for k, v in sig.items() if k in COUNTER_NAMES})
         if c:
-            out.append("counters: " + ", ".join(f"{k} {v}" for k, v in c.items()))
+            order = [k for k in COUNTER_NAMES.values() if k in c]
+            out.append("counters: " + ", ".join(f"{k} {c[k]}" for k in order))
         elif st is not None:
             out.append(f"counters: frames_rx {st['FS_FRAMES_RX']}, rejected {st['FS_FRAMES_REJECTED']}, "
                        f"encoder_lost {st['FS_ENCODER_LOST']}, deadline_misses {st['FS_DEADLINE_MISSES']}")
@@ -103,4 +104,4 @@ class MonitorState:
 
     def line(self) -> str:
         """The view on one line (stdout is not a terminal)."""
-        return " | ".join(self.lines())
+        return " | ".join(line.strip() for line in self.lines())

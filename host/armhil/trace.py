@@ -140,6 +140,7 @@ class Tracer(can.Listener):
         self._pending = 0
         self._last_flush = time.monotonic()
         self._closed = False
+        self.close_timeout_s = 10.0
         self._goals: dict[int, tuple[float, float, float]] = {}
         self._goal_last: dict[int, tuple] = {}
         self._state = None
@@ -458,7 +459,12 @@ class Tracer(can.Listener):
             return
         self._closed = True
         self.flush()
-        self.rec.flush()
+        try:
+            # A viewer that went away must not hold the run up: the file sink
+            # is finished by disconnect() in any case.
+            self.rec.flush(timeout_sec=self.close_timeout_s)
+        except Exception:  # rerun raises on a timeout
+            pass
         self.rec.disconnect()
         self.plan.stop_viewer()
 

@@ -4,6 +4,7 @@ of the tracer: Rerun's own RRD reader, python-can's LogReader, cantools."""
 from __future__ import annotations
 
 import subprocess
+import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -32,7 +33,10 @@ def read_rrd(rrd: Path) -> dict[str, dict[str, list]]:
     from rerun.chunk import RrdReader
 
     rows: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
-    for chunk in RrdReader(str(rrd)).stream().to_chunks():
+    with warnings.catch_warnings():   # a gRPC sink's file has no footer; a full scan is fine here
+        warnings.simplefilter("ignore")
+        chunks = RrdReader(str(rrd)).stream().to_chunks()
+    for chunk in chunks:
         rb = chunk.to_record_batch()
         for name in rb.schema.names:
             if name == "rerun.controls.RowId":
