@@ -36,8 +36,9 @@ TRAIL_S = 3.0
 #: Where the 3D view's camera starts (m): in front of the arm, looking at the shoulder.
 EYE_POSITION = (3.2, -3.4, 2.4)
 EYE_TARGET = (0.7, 0.0, 1.1)
-#: Series colours (RGB): set point orange, measured blue, torque green; and their names.
-STYLE = {"set_point": ((255, 160, 40), "set point", 4.0), "measured": ((20, 90, 200), "measured", 1.5),
+#: Series colour (RGB), name, width: measured is a wide blue band drawn under a thin
+#: orange set point (Rerun draws set_point last), so both show where they part.
+STYLE = {"set_point": ((255, 140, 0), "set point", 1.5), "measured": ((40, 110, 230), "measured", 4.0),
          "torque": ((44, 160, 44), "torque", 1.5)}
 
 
