@@ -42,7 +42,7 @@ def test_demo_summary_and_recording(tmp_path, bus_channel):
     for j in range(3):
         assert rows[f"/arm/joint_{j}/measured"] > 1000
         assert rows[f"/arm/joint_{j}/set_point"] > 500
-    assert rows["/world/arm/end_effector"] > 100
+    assert rows["/world/ee_trail"] > 100          # entity paths: host/armhil/trace_blueprint.py
 
 
 def test_demo_fails_when_a_goal_does_not_finish(tmp_path, bus_channel):
