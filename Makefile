@@ -28,6 +28,10 @@ MODE     ?= lockstep
 RTF      ?= 1.0
 RUN      ?= default
 SCHED    ?= fifo
+VIEWER   ?= auto
+CONNECT  ?=
+CANLOG   ?=
+TRACE_OPTS = --viewer $(VIEWER) $(if $(CONNECT),--connect $(CONNECT)) $(if $(CANLOG),--canlog $(CANLOG))
 
 .PHONY: all venv codegen firmware test run demo bench clean
 all: venv firmware
@@ -74,16 +78,18 @@ test: all
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q
 
 # make run [MODE=lockstep|realtime] [RTF=1.0] [SCHED=fifo|normal] [RUN=name] [GAINS=preset]
-#          [PAYLOAD=kg] [RRD=file]
+#          [PAYLOAD=kg] [RRD=file] [VIEWER=auto|none|spawn|web] [CONNECT=url] [CANLOG=file]
 run: all
-	@$(NS) run --run $(RUN) -- $(BIN)/python -m armhil.stack run --run $(RUN) \
+	@ARMHIL_VIEWER=$(VIEWER) ARMHIL_CONNECT=$(CONNECT) ARMHIL_PYTHON=$(BIN)/python \
+	$(NS) run --run $(RUN) -- $(BIN)/python -m armhil.stack run --run $(RUN) \
 	    --mode $(MODE) --rtf $(RTF) --sched $(SCHED) --gains $(GAINS) $(if $(PAYLOAD),--payload $(PAYLOAD)) \
-	    $(if $(RRD),--rrd $(RRD))
+	    $(if $(RRD),--rrd $(RRD)) $(TRACE_OPTS)
 
 demo: all
 	$(NS) run --pidfile $(BUILD)/demo-netns.pid -- $(BIN)/python -m armhil.stack demo \
 	    --goals $(GOALS) --summary $(SUMMARY) --gains $(GAINS) \
-	    $(if $(PAYLOAD),--payload $(PAYLOAD)) $(if $(RRD),--rrd $(RRD))
+	    $(if $(PAYLOAD),--payload $(PAYLOAD)) $(if $(RRD),--rrd $(RRD)) --viewer none \
+	    $(if $(CANLOG),--canlog $(CANLOG))
 
 clean:
 	rm -rf $(BUILD) .run

@@ -22,7 +22,7 @@ def main():
         ticks = 0
         t0 = time.monotonic()
         for k, xyz in enumerate(read_goals(ROOT / "configs" / "demo_path.csv")):
-            run_goal(bus, stack.node, xyz, k + 1, None, 120, stack)
+            run_goal(bus, stack.node, xyz, k + 1, 120, stack)
         # count encoder ticks over a fixed wall window while holding
         t1 = time.monotonic()
         while time.monotonic() - t1 < 3.0:

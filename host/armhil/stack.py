@@ -273,7 +273,7 @@ def read_goals(path: str | Path) -> list[tuple[float, float, float]]:
     return goals
 
 
-def run_goal(bus, node, xyz, goal_id, recorder, wall_timeout_s: float, stack: Stack,
+def run_goal(bus, node, xyz, goal_id, wall_timeout_s: float, stack: Stack,
              dwell_ticks: int = 500) -> dict:
     """Send one goal, pump the bus until it ends; the result row of the summary.
 
@@ -302,8 +302,6 @@ def run_goal(bus, node, xyz, goal_id, recorder, wall_timeout_s: float, stack: St
         if d is None:
             continue
         name, sig = d
-        if recorder:
-            recorder.feed(name, sig)
         if name == "PLANT_EE":
             ee = (sig["EE_X"], sig["EE_Y"], sig["EE_Z"])
         waiter.feed(name, sig)
@@ -316,8 +314,6 @@ def run_goal(bus, node, xyz, goal_id, recorder, wall_timeout_s: float, stack: St
             if dwell_left > 0 or name != "PLANT_EE":
                 continue
         if final is not None:
-            if recorder:
-                recorder.log_goal(xyz, final.status)
             row = {"goal": list(xyz), "status": final.status, "reason": final.reason,
                    "error_mm": None, "time_s": None}
             if final.status in ("reached", "aborted") and ee is not None:
@@ -334,10 +330,14 @@ def cmd_demo(args) -> int:
     stack = Stack(lockstep=True, gains=args.gains, payload=args.payload,
                   allow_real_network=args.allow_real_network, log_dir=ROOT / "build" / "demo-logs")
     rrd = Path(args.rrd or ROOT / "build" / "demo.rrd")
-    from .trace import Recorder
-
     bus = open_bus(stack.interface, stack.channel, allow_real_network=args.allow_real_network)
-    recorder = Recorder(rrd)
+    # the tracer and the CAN log listen on a socket of their own, which also
+    # hears the goals this process sends
+    from .canlog import Tap
+
+    recorder, listeners = open_trace(rrd, args, stack)
+    tap = Tap(open_bus(stack.interface, stack.channel, allow_real_network=args.allow_real_network),
+              listeners)
     rows = []
     try:
         print(f"demo: lockstep stack on {stack.interface} {stack.channel}, node {stack.node}, "
@@ -345,7 +345,7 @@ def cmd_demo(args) -> int:
               flush=True)
         stack.start(bus)
         for k, xyz in enumerate(goals):
-            row = run_goal(bus, stack.node, xyz, (k + 1) & 0xFF, recorder, args.goal_timeout, stack,
+            row = run_goal(bus, stack.node, xyz, (k + 1) & 0xFF, args.goal_timeout, stack,
                            dwell_ticks=int(round(args.dwell * 1000)))
             row["expected"] = "reachable" if expected_reachable(robot, xyz) else "unreachable"
             rows.append(row)
@@ -354,9 +354,10 @@ def cmd_demo(args) -> int:
             print(f"  [{k + 1}/{len(goals)}] {xyz}: {row['status']} {extra}", flush=True)
     finally:
         stack.stop()
-        recorder.close()
+        tap.close()
+        tap.bus.shutdown()
         bus.shutdown()
-        write_manifest(rrd, samples=recorder.samples)
+        write_manifest(rrd, samples=recorder.samples, **recorder.counters())
     ok = all((r["status"] == "reached") if r["expected"] == "reachable" else (r["status"] == "rejected")
              for r in rows)
     summary = {"goals": [{k: r[k] for k in ("goal", "status", "reason", "error_mm", "time_s")}
@@ -385,9 +386,10 @@ def bus_words(interface: str, channel: str) -> str:
     return f"{interface} {channel}"
 
 
-def _monitor(stack: Stack, bus, recorder, reporter: EventReporter, stop: dict,
+def _monitor(stack: Stack, bus, listeners, reporter: EventReporter, stop: dict,
              say=print) -> None:
-    """Pump the bus until stop: trace every frame, say every event."""
+    """Pump the bus until stop: every frame to the tracer and CAN log, every
+    event said."""
     last_check = 0.0
     while not stop["now"]:
         rx = bus.recv(timeout=0.2)
@@ -397,17 +399,46 @@ def _monitor(stack: Stack, bus, recorder, reporter: EventReporter, stop: dict,
             last_check = now
         if rx is None:
             continue
+        for listener in listeners:
+            listener.on_message_received(rx)
         d = decode(rx, stack.node)
-        if d is None:
-            continue
-        recorder.feed(*d)
-        for line in reporter.feed(*d):
-            say(line, flush=True)
+        if d is not None:
+            for line in reporter.feed(*d):
+                say(line, flush=True)
+
+
+def open_trace(rrd: Path, args, stack: "Stack"):
+    """The run's tracer (RRD= always, VIEWER=, CONNECT=; through the
+    namespace bridge where there is one) and CAN log (CANLOG=)."""
+    from .canlog import CanLog
+    from .nsbridge import rerun_sinks
+    from .trace import open_tracer
+
+    viewer, connect = rerun_sinks(args.viewer, args.connect)
+    if viewer == "auto":
+        from .trace_sinks import default_viewer
+        viewer = default_viewer()
+    tracer = open_tracer(rrd, viewer, connect, node=stack.node, payload_kg=stack.payload)
+    if connect != args.connect:         # through the namespace bridge
+        tracer.live_words = ("live to " + (args.connect or f"the {args.viewer} viewer")
+                             + " (out of the private namespace through armhil.nsbridge)")
+    elif tracer.plan.url:
+        tracer.live_words = "live to " + tracer.plan.describe()
+    else:
+        tracer.live_words = None
+    listeners = [tracer]
+    if args.canlog:
+        listeners.append(CanLog(args.canlog))
+    return tracer, listeners
+
+
+def close_trace(listeners) -> None:
+    for listener in listeners:
+        listener.stop()
 
 
 def cmd_run(args) -> int:
     from .rundir import new_session, point_latest, run_name
-    from .trace import Recorder
 
     name = run_name(args.run)
     lockstep = args.mode == "lockstep"
@@ -415,9 +446,11 @@ def cmd_run(args) -> int:
     stack = Stack(lockstep=lockstep, rtf=rtf, realtime_sched=not lockstep and args.sched == "fifo",
                   gains=args.gains,
                   payload=args.payload, allow_real_network=args.allow_real_network)
-    if args.rrd and Path(args.rrd).exists():
-        raise ArmhilError(f"{args.rrd} exists: a run never overwrites a recording "
-                          "(choose another RRD=, or leave RRD= out for a timestamped one)")
+    for what, path in (("RRD", args.rrd), ("CANLOG", args.canlog)):
+        if path and Path(path).exists():
+            raise ArmhilError(f"{what}={path} exists: a run never overwrites a recording "
+                              f"(choose another {what}=" + (", or leave RRD= out for a timestamped one)"
+                                                            if what == "RRD" else ")"))
     bus = open_bus(stack.interface, stack.channel, allow_real_network=args.allow_real_network)
     try:
         stack.refuse_if_taken(bus)
@@ -427,9 +460,9 @@ def cmd_run(args) -> int:
     session = new_session(name)
     stack.log_dir = session.dir
     rrd = Path(args.rrd) if args.rrd else session.recording
-    recorder = Recorder(rrd, flush_every=500)
+    tracer, listeners = open_trace(rrd, args, stack)
     point_latest(session, rrd)
-    reporter = EventReporter(stack.gains, recorder.clock)
+    reporter = EventReporter(stack.gains)
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     t_wall = time.monotonic()
@@ -455,9 +488,11 @@ def cmd_run(args) -> int:
               + (f"    {ns}CMD ...      (any other tool, on the same bus)\n" if ns else "")
               + f"armhil: recording to {shown(rrd)} (also .run/latest.rrd; view: .venv/bin/rerun "
               ".run/latest.rrd)\n"
-              "armhil: every state change, fault and goal is printed below. Ctrl-C stops everything.",
+              + (f"armhil: trace {tracer.live_words}\n" if tracer.live_words else "")
+              + (f"armhil: CAN log: {shown(Path(args.canlog))}\n" if args.canlog else "")
+              + "armhil: every state change, fault and goal is printed below. Ctrl-C stops everything.",
               flush=True)
-        _monitor(stack, bus, recorder, reporter, stop)
+        _monitor(stack, bus, listeners, reporter, stop)
     except KeyboardInterrupt:
         pass
     except ArmhilError as e:
@@ -465,9 +500,9 @@ def cmd_run(args) -> int:
         rc = 1
     finally:
         stack.stop()
-        recorder.close()
+        close_trace(listeners)
         bus.shutdown()
-        write_manifest(rrd, samples=recorder.samples)
+        write_manifest(rrd, samples=tracer.samples, **tracer.counters())
         wall = time.monotonic() - t_wall
         sim = (reporter.clock.step or 0) * DT_S
         print(f"armhil: stopped after {sim:.1f} s simulated in {wall:.1f} s "
@@ -476,7 +511,8 @@ def cmd_run(args) -> int:
               f"faults: {', '.join(reporter.faults) or 'none'}; firmware deadline misses "
               f"{reporter.misses_total}; plant late ticks {reporter.late_total}, slips "
               f"{reporter.slips_total}\n"
-              f"armhil: recording {shown(rrd)} ({recorder.samples} samples; check: "
+              f"armhil: recording {shown(rrd)} ({tracer.samples} samples, {tracer.lost()} trace frames "
+              f"lost; check: "
               f".venv/bin/armctl verify {shown(rrd)})",
               flush=True)
     return rc
@@ -490,6 +526,13 @@ def main(argv=None) -> int:
         s.add_argument("--gains", default="default", help="gain preset in configs/gains")
         s.add_argument("--payload", type=float, default=None, help="end-effector mass, kg")
         s.add_argument("--rrd", default=None, help="Rerun recording to write")
+        s.add_argument("--viewer", choices=("auto", "none", "spawn", "web"), default="auto",
+                       help="also stream live to a native viewer (spawn) or the web viewer (web); "
+                       "auto: spawn where a display exists")
+        s.add_argument("--connect", default=None, metavar="URL",
+                       help="also stream live to a Rerun viewer/sink at this gRPC URL on loopback")
+        s.add_argument("--canlog", default=None, metavar="FILE",
+                       help="record every frame of the bus with python-can (.blf .asc .log .csv .mf4)")
         s.add_argument("--allow-real-network", action="store_true")
         if name == "run":
             s.add_argument("--run", default=None, help="name of this stack (default $ARMHIL_RUN, "

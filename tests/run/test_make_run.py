@@ -189,3 +189,46 @@ def test_make_run_says_what_happened(make_run):
     assert "parameter: joint 1 effort_limit = 10" in out
     assert re.search(r"goal \d+: aborted by fault", out)
     assert "firmware: FAULT" in out and "-> IDLE" in out and "IDLE -> ENABLED" in out
+
+
+def test_make_run_streams_live_to_a_sink_outside_its_namespace(make_run, tmp_path):
+    """CONNECT=: a Rerun gRPC sink on the loopback of the namespace make run
+    was started from (not the stack's own) receives the series while the run
+    still goes; CANLOG= records the bus meanwhile."""
+    import socket
+
+    from armhil.trace_sinks import rerun_cli
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    sink_file = tmp_path / "sink.rrd"
+    sink = subprocess.Popen([rerun_cli(), "--save", str(sink_file), "--port", str(port), "--bind",
+                             "127.0.0.1"], env={**__import__("os").environ, "RERUN_APP_ONLY": "true"},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        from armhil.trace_sinks import wait_listening
+        wait_listening(port, sink)
+        canlog = tmp_path / "bus.blf"
+        run = make_run("live", "VIEWER=none", f"CONNECT=rerun+http://127.0.0.1:{port}/proxy",
+                       f"CANLOG={canlog}")
+        assert "out of the private namespace through armhil.nsbridge" in run.output()
+        g = run.exec(*ARMCTL, "goal", "1.2", "0.5", "1.4", "--wait")
+        assert g.returncode == 0, g.stdout + g.stderr
+        sink.terminate()                      # the sink ends; the run goes on
+        sink.wait(timeout=30)
+        assert run.proc.poll() is None
+        assert run.exec(*ARMCTL, "status").returncode == 0
+    finally:
+        if sink.poll() is None:
+            sink.kill()
+    out = run.stop()
+    printed = subprocess.run([rerun_cli(), "rrd", "print", "-v", str(sink_file)],
+                             capture_output=True, text=True, timeout=300)
+    assert printed.returncode == 0, printed.stderr
+    for j in range(3):
+        for series in ("set_point", "measured", "torque"):
+            assert f"/arm/joint_{j}/{series}" in printed.stdout, f"{series} {j} not received live"
+    import can
+    frames = list(can.LogReader(str(canlog)))
+    assert len(frames) > 1000 and "CAN log" in out

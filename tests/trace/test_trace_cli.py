@@ -56,12 +56,12 @@ def test_monitor_on_a_live_bus(make_stack):
     for part in ("ENABLED (lockstep), fault NONE", "joint 0: measured", "joint 2: measured",
                  "counters: frames_rx"):
         assert part in last, last
-    # A reader that goes away: quiet exit, no traceback.
+    # A reader that goes away: the quiet end of any Unix tool (SIGPIPE), no traceback.
     p = subprocess.Popen(ARMCTL + ["monitor", "--interval", "0.1", *bus], cwd=ROOT,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = p.stdout.readline()
     p.stdout.close()
-    assert p.wait(timeout=30) == 0 and "node 1" in first
+    assert p.wait(timeout=30) in (0, -signal.SIGPIPE) and "node 1" in first
     assert p.stderr.read() == ""
     # Ctrl-C quits cleanly.
     p = subprocess.Popen(ARMCTL + ["monitor", "--interval", "0.2", *bus], cwd=ROOT,

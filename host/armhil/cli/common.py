@@ -157,6 +157,16 @@ def join_stack_namespace(args, argv: list[str]) -> None:
         raise RejectedError(f"no armhil stack named {name!r} is running"
                             + (f" (running: {', '.join(runs)})" if runs else "")
                             + f"; start it with `make run RUN={name}`")
+    viewer, connect = getattr(args, "viewer", None), getattr(args, "connect", None)
+    if viewer not in (None, "none") or connect:
+        # a live trace (armctl trace): the viewer, or the URL's sink, is on this
+        # namespace's loopback; bridge the Rerun stream out (armhil.nsbridge)
+        from ..nsbridge import BRIDGE_ENV, start_outside
+
+        sock = f"/tmp/armhil-trace-{os.getpid()}.sock"
+        start_outside(sock, viewer or "none", connect, getattr(args, "grpc_port", None),
+                      getattr(args, "web_port", None))
+        os.environ[BRIDGE_ENV] = sock
     sys.stdout.flush()
     os.execv(str(ns), [str(ns), "exec", "--run", name, "--",
                        sys.executable, "-m", "armhil.cli.main", *argv])

@@ -56,7 +56,7 @@ def add_subparser(subparsers):
                    help="port of the viewer this starts (default 9876)")
     p.add_argument("--json", action="store_true", help="print the counters as JSON at the end")
     add_bus_options(p)
-    p.set_defaults(func=_do_trace)
+    p.set_defaults(func=_do_trace, uses_bus=lambda a: a.from_log is None)
 
 
 def _do_trace(args) -> int:
@@ -87,9 +87,11 @@ def _do_trace(args) -> int:
             tracer.close()
     else:
         from ..canlog import Tap
+        from ..nsbridge import rerun_sinks
 
+        viewer, connect = rerun_sinks(viewer, args.connect)   # through the namespace bridge
         with open_bus(args) as bus:
-            tracer = open_tracer(args.save, viewer, args.connect, node=node, decimate=args.decimate,
+            tracer = open_tracer(args.save, viewer, connect, node=node, decimate=args.decimate,
                                  workspace=args.workspace, web_port=args.web_port,
                                  grpc_port=args.grpc_port, keep_viewer=False)
             if tracer.plan.url:
