@@ -31,7 +31,9 @@ SCHED    ?= fifo
 VIEWER   ?= auto
 CONNECT  ?=
 CANLOG   ?=
-TRACE_OPTS = --viewer $(VIEWER) $(if $(CONNECT),--connect $(CONNECT)) $(if $(CANLOG),--canlog $(CANLOG))
+DECIMATE ?= 1
+TRACE_OPTS = --viewer $(VIEWER) $(if $(CONNECT),--connect $(CONNECT)) $(if $(CANLOG),--canlog $(CANLOG)) \
+             --decimate $(DECIMATE)
 
 .PHONY: all venv codegen firmware test run demo bench clean
 all: venv firmware
@@ -79,6 +81,7 @@ test: all
 
 # make run [MODE=lockstep|realtime] [RTF=1.0] [SCHED=fifo|normal] [RUN=name] [GAINS=preset]
 #          [PAYLOAD=kg] [RRD=file] [VIEWER=auto|none|spawn|web] [CONNECT=url] [CANLOG=file]
+#          [DECIMATE=N]
 run: all
 	@ARMHIL_VIEWER=$(VIEWER) ARMHIL_CONNECT=$(CONNECT) ARMHIL_PYTHON=$(BIN)/python \
 	$(NS) run --run $(RUN) -- $(BIN)/python -m armhil.stack run --run $(RUN) \

@@ -418,7 +418,8 @@ def open_trace(rrd: Path, args, stack: "Stack"):
     if viewer == "auto":
         from .trace_sinks import default_viewer
         viewer = default_viewer()
-    tracer = open_tracer(rrd, viewer, connect, node=stack.node, payload_kg=stack.payload)
+    tracer = open_tracer(rrd, viewer, connect, node=stack.node, payload_kg=stack.payload,
+                         decimate=args.decimate)
     if connect != args.connect:         # through the namespace bridge
         tracer.live_words = ("live to " + (args.connect or f"the {args.viewer} viewer")
                              + " (out of the private namespace through armhil.nsbridge)")
@@ -531,6 +532,8 @@ def main(argv=None) -> int:
                        "auto: spawn where a display exists")
         s.add_argument("--connect", default=None, metavar="URL",
                        help="also stream live to a Rerun viewer/sink at this gRPC URL on loopback")
+        s.add_argument("--decimate", type=int, default=1, metavar="N",
+                       help="trace every Nth control tick of the series (long runs; default 1: all)")
         s.add_argument("--canlog", default=None, metavar="FILE",
                        help="record every frame of the bus with python-can (.blf .asc .log .csv .mf4)")
         s.add_argument("--allow-real-network", action="store_true")
@@ -556,6 +559,9 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if getattr(args, "rtf", None) is not None and not (math.isfinite(args.rtf) and 0 <= args.rtf <= 1000):
         print(f"armhil: error: RTF must be 0..1000 (0: as fast as it runs), got {args.rtf}", file=sys.stderr)
+        return 2
+    if not 1 <= args.decimate <= 1000:
+        print(f"armhil: error: DECIMATE must be 1..1000, got {args.decimate}", file=sys.stderr)
         return 2
     if args.payload is not None and not (math.isfinite(args.payload) and 0 <= args.payload <= 200):
         print(f"armhil: error: PAYLOAD must be 0..200 kg, got {args.payload}", file=sys.stderr)
