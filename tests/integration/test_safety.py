@@ -15,8 +15,8 @@ from armhil.client import (GoalWaiter, goal_frame, joint_target_frame, read_coun
                            read_status, send_command, send_estop, set_param)
 from armproto.dbc import decode, encode
 from armproto.dbc import frames as protocol_frames
-from armhil.stack import firmware_cmd
 from armproto.ticks import TickClock
+from scripted_plant import FakePlant, bare_firmware  # noqa: F401  (a fixture)
 
 
 def channel():
@@ -39,36 +39,6 @@ def wait_goal(bus, node, goal_id, xyz, wall_s=60.0):
     return w.final
 
 
-def test_encoder_stop_faults_within_20ms_and_a_tick(make_stack):
-    """Pass: at most 20 + 1 torque frames (firmware ticks) after the last encoder
-    frame, every torque frame carries zero torque and the brake; motion is
-    rejected until CLEAR_FAULT."""
-    stack, bus = make_stack(lockstep=False, plant_extra=["--stop-encoder", "6.0:7.0"])
-    seen = frames(bus, stack.node, lambda n, s: n == "FW_STATUS" and int(s["FS_STATE"]) == 3,
-                  wall_s=30)
-    # Torque frames echo the tick of the encoder frame they used, so the
-    # frames computed after the last encoder frame are those echoing its tick
-    # (the host's view of the order of two senders' frames may differ by one).
-    last_enc = max(i for i, (n, _) in enumerate(seen) if n == "ENCODER_FEEDBACK")
-    last_tick = int(seen[last_enc][1]["ENC_TICK"])
-    after = [s for n, s in seen[last_enc - 10:]
-             if n == "TORQUE_SETPOINT" and int(s["TQ_TICK"]) == last_tick]
-    first_brake = next(k for k, s in enumerate(after) if s["TQ_BRAKE"] == 1)
-    print(f"brake in torque frame {first_brake + 1} after the last encoder frame")
-    assert first_brake + 1 <= 21
-    tail = frames(bus, stack.node, lambda n, s: n == "FW_STATUS")
-    s = read_status(bus, stack.node, 2.0)
-    assert s["state"] == "FAULT" and s["fault"] == "ENCODER_TIMEOUT"
-    for n, sig in tail:
-        if n == "TORQUE_SETPOINT":
-            assert sig["TQ_BRAKE"] == 1 and sig["TQ_TAU0"] == sig["TQ_TAU1"] == sig["TQ_TAU2"] == 0
-    assert wait_goal(bus, stack.node, 11, (1.2, 0.5, 1.4)).reason == "wrong_state"
-    assert send_command(bus, stack.node, "enable")["result"] == "wrong_state"
-    time.sleep(1.5)                                    # the encoder comes back at 7 s
-    assert send_command(bus, stack.node, "clear") == {"result": "ok", "state": "IDLE"}
-    assert send_command(bus, stack.node, "enable") == {"result": "ok", "state": "ENABLED"}
-
-
 def test_estop_zero_torque_in_the_next_frame_and_restart_needs_clear_and_enable(make_stack):
     """Pass: the first torque frame after the e-stop's acknowledgement, and all
     after it, are zero with the brake; ENABLE alone is refused."""
@@ -88,103 +58,32 @@ def test_estop_zero_torque_in_the_next_frame_and_restart_needs_clear_and_enable(
 
 
 def test_five_percent_encoder_loss_is_counted_and_the_goal_still_reached(make_stack):
-    """Pass (real time): no fault; losses counted within 2..10 % of the ticks
-    run; the goal reached within 2 mm."""
-    stack, bus = make_stack(lockstep=False, plant_extra=["--drop", "0.05", "--fault-seed", "7"])
+    """Pass (real time): no fault; losses counted within 2..10 % of the plant's
+    ticks (counted from the encoder ticks themselves, not the clock); the goal
+    reached within 2 mm. The encoder timeout is raised to 200 ms so that a
+    host stall is not what this test measures (test_faults covers the timeout)."""
+    stack, bus = make_stack(lockstep=False, realtime_sched=True,
+                            plant_extra=["--drop", "0.05", "--fault-seed", "7"],
+                            firmware_extra=["--encoder-timeout-ms", "200"])
     c0 = read_counters(bus, stack.node, 3.0)
-    t0 = time.monotonic()
-    final = wait_goal(bus, stack.node, 13, (1.2, 0.5, 1.4))
-    assert final.status == "reached" and final.error_mm <= 2.0
-    time.sleep(max(0.0, 3.0 - (time.monotonic() - t0)))
+    clock = TickClock()
+    waiter = GoalWaiter(13)
+    bus.send(goal_frame(stack.node, 13, (1.2, 0.5, 1.4)))
+
+    def until(n, s):
+        waiter.feed(n, s)
+        if n == "ENCODER_FEEDBACK":
+            clock.on_encoder(int(s["ENC_TICK"]))
+        return waiter.final is not None and clock.step is not None and clock.step >= 3000
+    frames(bus, stack.node, until)
+    assert waiter.final.status == "reached" and waiter.final.error_mm <= 2.0
     c1 = read_counters(bus, stack.node, 3.0)
     s = read_status(bus, stack.node, 2.0)
     assert s["state"] == "ENABLED" and s["fault"] == "NONE"
     lost = c1["encoder_lost"] - c0["encoder_lost"]
-    ticks = c1["frames_rx"] - c0["frames_rx"]   # mostly encoder frames, at 1 kHz
-    print(f"lost {lost} encoder frames of ~{ticks}")
+    ticks = clock.step
+    print(f"lost {lost} encoder frames of {ticks} plant ticks")
     assert 0.02 * ticks <= lost <= 0.10 * ticks
-
-
-@pytest.fixture
-def bare_firmware(bus_channel, tmp_path):
-    """The firmware in lockstep with the test as its plant."""
-    interface, _ = bus_channel
-    ch = channel()
-    cmd = firmware_cmd(interface, ch, 1, True, config.gains("default"), config.robot(),
-                       config.rates())
-    log = open(tmp_path / "fw.log", "w")
-    p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-    bus = open_bus(interface, ch)
-    try:
-        yield bus
-    finally:
-        p.terminate()
-        p.wait(10)
-        bus.shutdown()
-
-
-def enc(tick, q=(0.0, 0.6, -1.2)):
-    return encode("ENCODER_FEEDBACK", 1, ENC_TICK=tick, ENC_Q0=q[0], ENC_Q1=q[1], ENC_Q2=q[2])
-
-
-def answer(bus, timeout=1.0):
-    """The next TORQUE_SETPOINT, or None."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=0.05)
-        d = decode(rx, 1) if rx is not None else None
-        if d and d[0] == "TORQUE_SETPOINT":
-            return rx, d[1]
-    return None
-
-
-class FakePlant:
-    """The test as the firmware's lockstep plant: one encoder frame, one answer."""
-
-    def __init__(self, bus):
-        self.bus, self.tick, self.seen = bus, -1, []
-
-    def send(self, tick, q=(0.0, 0.6, -1.2)):
-        self.bus.send(enc(tick % 128, q))
-
-    def step(self, q=(0.0, 0.6, -1.2)):
-        """Next tick; returns the torque answer's raw frame (or None) and keeps
-        every other frame the firmware sent meanwhile in self.seen."""
-        self.tick += 1
-        self.send(self.tick, q)
-        return self.collect()
-
-    def collect(self, timeout=1.0):
-        deadline = time.monotonic() + timeout
-        got = None
-        while time.monotonic() < deadline:
-            rx = self.bus.recv(timeout=0.02 if got else 0.05)
-            if rx is None:
-                if got is not None:
-                    return got
-                continue
-            d = decode(rx, 1)
-            if d is None:
-                continue
-            self.seen.append(d)
-            if d[0] == "TORQUE_SETPOINT" and got is None:
-                got = rx
-        return got
-
-    def counters(self):
-        """Step until all four FW_COUNTERS pages are fresh; merged counters."""
-        self.seen.clear()
-        pages = {}
-        while len(pages) < 4:
-            assert self.step() is not None
-            for n, sig in self.seen:
-                if n == "FW_COUNTERS":
-                    pages[int(sig["FC_PAGE"])] = sig
-            self.seen.clear()
-        return {k: int(v) for p in pages.values() for k, v in p.items()}
-
-    def last(self, name):
-        return next(sig for n, sig in reversed(self.seen) if n == name)
 
 
 def test_replayed_repeated_and_out_of_order_frames_are_rejected_and_counted(bare_firmware):
@@ -236,8 +135,11 @@ def test_plant_restart_mid_move_faults_and_recovers_only_after_clear(make_stack)
     bus.send(goal_frame(node, 21, (0.8, -0.6, 1.9)))   # a 1.5 s move, still under way at 4 s
     seen = frames(bus, node, lambda n, s: n == "FW_STATUS" and int(s["FS_STATE"]) == 3, wall_s=60)
     fault = next(s for n, s in reversed(seen) if n == "FW_STATUS")["FS_FAULT"]
-    print("fault after the plant restart:", fault)
-    assert int(fault) in (2, 3)                         # ENCODER_SEQUENCE or ENCODER_JUMP
+    # The restarted plant repeats tick 0 until answered; at 4.0 s the firmware's
+    # last tick was 4000 % 128 = 32, so tick 0 is 96 behind: stale, rejected,
+    # and the third stale frame in a row is ENCODER_SEQUENCE (never JUMP: the
+    # sequence check comes first and latches the fault).
+    assert int(fault) == 2
     assert wait_goal(bus, node, 22, (1.2, 0.5, 1.4)).reason == "wrong_state"
     assert send_command(bus, node, "enable")["result"] == "wrong_state"
     assert send_command(bus, node, "clear") == {"result": "ok", "state": "IDLE"}
