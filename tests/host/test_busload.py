@@ -25,7 +25,7 @@ from armhil.busload import (computed_load, config_cycle_times, crc15, cycle_time
                             exact_worst_case_bits, format_table, frame_bit_sequence, frame_bits,
                             max_stuff_bits, measure, message_bits, stuff_bit_count,
                             worst_case_bits)
-from armproto.dbc import db
+from armproto.dbc import db, decode
 
 RNG = random.Random(20240505)
 
@@ -341,45 +341,83 @@ def test_cli_errors_and_limit():
     assert armctl("--max-percent", "40").returncode == 0
 
 
-# ---- measured load on a running real-time stack ------------------------------------
+# ---- measured load, on simulated time ------------------------------------------------
+#
+# The rates a stack sends at are a property of simulated time: the frames of a
+# lockstep run, stamped with the simulated time of the tick they belong to,
+# must measure exactly the DBC's rates, however fast or slow the machine ran
+# them. A replay of those frames feeds armhil.busload.measure unchanged.
 
-@pytest.fixture
-def realtime_stack(make_stack):
-    return make_stack(lockstep=False)
+class SimTimeReplay:
+    """Recorded frames with simulated-time stamps, as a bus to measure() on;
+    `clock` is the simulated time of the last frame handed out."""
+
+    def __init__(self, messages, start: float):
+        self.messages, self.i, self.now = [m for m in messages if m.timestamp >= start], 0, start
+
+    def recv(self, timeout=None):
+        if self.i >= len(self.messages):
+            self.now += 1.0                 # the recording is over: let the window close
+            return None
+        msg = self.messages[self.i]
+        self.i += 1
+        self.now = msg.timestamp
+        return msg
+
+    def clock(self):
+        return self.now
 
 
-def check_measured(measured: dict, computed_percent: float, slack: float):
+def record_sim_time(bus, node, ticks: int):
+    """Every frame on the bus for `ticks` encoder ticks, stamped with the
+    simulated time of the latest encoder tick (1 ms a tick)."""
+    from armproto.ticks import DT_S, TickClock
+
+    clock, out = TickClock(), []
+    while clock.step is None or clock.step < ticks:
+        msg = bus.recv(timeout=5.0)
+        assert msg is not None, "the stack went silent"
+        d = decode(msg, node)
+        if d and d[0] == "ENCODER_FEEDBACK":
+            clock.on_encoder(int(d[1]["ENC_TICK"]))
+        if clock.step is None:
+            continue
+        msg.timestamp = 1.0 + clock.step * DT_S
+        out.append(msg)
+    return out
+
+
+def check_measured(measured: dict, computed_percent: float):
     rates = {m["name"]: m["rate_hz"] for m in measured["messages"]}
     ratio = measured["total"]["percent"] / computed_percent
-    # the worst case is a bound, real payloads stuff less: 0.5x..1.1x
-    assert 0.5 <= ratio <= 1.1, f"measured {measured['total']['percent']} % vs computed {computed_percent} %"
-    # the DBC's rates, with `slack` below: a starved real-time firmware skips
-    # ticks (it resynchronises instead of bursting), never sends more
-    for name, hz in (("ENCODER_FEEDBACK", 1000), ("TORQUE_SETPOINT", 1000),
-                     ("SETPOINT_TRACE", 500), ("PLANT_EE", 100), ("FW_STATUS", 10), ("FW_COUNTERS", 10)):
-        assert (1 - slack) * hz <= rates.get(name, 0) <= 1.05 * hz + 1, \
-            f"{name} at {rates.get(name)} frames/s, expected ~{hz}"
+    # the worst case is a bound, real payloads stuff less: 0.5x..1.0x
+    assert 0.5 <= ratio <= 1.0, f"measured {measured['total']['percent']} % vs computed {computed_percent} %"
+    for name, hz in config_cycle_times(config.rates()).items():
+        want = 1000.0 / hz
+        assert rates.get(name, 0) == pytest.approx(want, rel=0.02, abs=1.0), \
+            f"{name} at {rates.get(name)} frames per simulated second, expected {want:g}"
 
 
-def test_measured_load_on_a_realtime_stack(realtime_stack, bus_channel):
-    stack, bus = realtime_stack
-    computed = computed_load(node=stack.node)
-    # This machine is shared (other sessions' builds, fuzzers, emulators) and
-    # the stack has no real-time priority: take the best of three 2 s windows
-    # for the rate check, which measures what the stack does when it gets the CPU.
-    windows = [measure(bus, 2.0) for _ in range(3)]
-    rate = lambda load: min(r.rate_hz for r in load.rows if r.name == "TORQUE_SETPOINT")  # noqa: E731
-    load = max(windows, key=rate)
+def test_measured_load_per_simulated_second(lockstep_stack):
+    stack, bus = lockstep_stack
+    frames = record_sim_time(bus, stack.node, 2600)
+    replay = SimTimeReplay(frames, start=1.3)      # 2 s of simulated time, away from the start
+    load = measure(replay, 2.0, node=stack.node, clock=replay.clock)
     print(format_table(load))
-    check_measured(load.as_dict(), computed.percent, slack=0.1)
-    for w in windows:
-        for row in w.rows:
-            assert row.bits_max <= exact_worst_case_bits(row.frame_id, row.length) \
-                <= worst_case_bits(row.length)
+    check_measured(load.as_dict(), computed_load(node=stack.node).percent)
+    for row in load.rows:
+        assert row.bits_max <= exact_worst_case_bits(row.frame_id, row.length) <= worst_case_bits(row.length)
 
-    # the CLI on the same bus; one window, so a wider band below
+
+def test_cli_measures_a_live_bus(lockstep_stack, bus_channel):
+    """The CLI on a running bus: every cyclic message measured, costed within
+    its exact worst case (no rate is asserted: wall-clock rates are the
+    machine's, see test_measured_load_per_simulated_second)."""
+    stack, _ = lockstep_stack
     interface, channel = bus_channel
-    r = armctl("--json", "--measure", "2", "-i", interface, "-c", channel)
+    r = armctl("--json", "--measure", "1", "-i", interface, "-c", channel)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    check_measured(out["measured"], out["computed"]["total"]["percent"], slack=0.25)
+    names = {m["name"] for m in out["measured"]["messages"]}
+    assert set(config_cycle_times(config.rates())) <= names
+    assert out["measured"]["total"]["percent"] > 0
