@@ -10,6 +10,9 @@ from pathlib import Path
 
 import pytest
 
+# the CI skip policy (tests/skip_policy.py)
+pytest_plugins = ["skip_policy"]
+
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "build"
 
