@@ -1,6 +1,24 @@
 # armhil: `make run` runs the stack, `make test` runs the tests. Both do all
 # the set-up: .venv with pinned Python packages, C codecs generated from
 # dbc/arm.dbc by cantools, the firmware built.
+#
+# Plain `make` builds the product only: the venv (armctl), the generated
+# sources, build/armfw and build/libfwcore.so (`armctl kin` loads it).
+# `make test` builds everything the tests need first (`make test-builds`),
+# then runs pytest; no test runs make itself. The rest lives in mk/, one file
+# per purpose, included in this order:
+#   mk/gen.mk       generated sources: the cantools codec, the core's defaults
+#                   and armfw's option table from configs/ (codegen)
+#   mk/core.mk      the firmware core, one template for its variants: native
+#                   (static + shared), sanitised, fuzz, Cortex-M (core-arm)
+#   mk/port.mk      the Linux port, build/armfw
+#   mk/test.mk      test-only builds (test-builds, ctrl-testhook, port-probes,
+#                   sanitize-test)
+#   mk/checks.mk    floatfree
+#   mk/fuzz.mk      fuzz, fuzz-build, fuzz-corpus
+#   mk/bench.mk     bench, bench-kin, bench-steps, bench-lockstep
+#   mk/protocol.mk  protocol-doc, busload
+#   mk/vcan.mk      test-vcan
 PY       ?= python3
 VENV     := .venv
 BIN      := $(VENV)/bin
@@ -12,12 +30,6 @@ NS       := scripts/armhil-ns
 CC       ?= gcc
 WARN     := -Wall -Wextra -Werror -pedantic -Wconversion -Wshadow
 CFLAGS   ?= -O2 -g
-CORE_INC := -Ifirmware/core/include -I$(GEN)
-CORE_SRCS := $(sort $(wildcard firmware/core/src/*.c))
-PORT_SRCS := $(sort $(wildcard firmware/port/linux/*.c))
-CORE_OBJS := $(CORE_SRCS:firmware/core/src/%.c=$(BUILD)/core/%.o)
-PORT_OBJS := $(PORT_SRCS:firmware/port/linux/%.c=$(BUILD)/port/%.o)
-GEN_OBJ  := $(BUILD)/gen/arm.o
 
 GOALS    ?= configs/demo_path.csv
 SUMMARY  ?= $(BUILD)/demo_summary.json
@@ -25,7 +37,7 @@ PAYLOAD  ?=
 GAINS    ?= default
 RRD      ?=
 
-.PHONY: all venv codegen firmware test run demo bench clean
+.PHONY: all venv firmware test run demo clean
 all: venv firmware
 
 venv: $(STAMP)
@@ -34,39 +46,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'
 	@touch $@
 
-codegen: $(GEN)/arm.c
-# Generated, never edited: cantools writes build/gen/arm.{c,h} from the DBC.
-$(GEN)/arm.c $(GEN)/arm.h &: dbc/arm.dbc $(STAMP)
-	@mkdir -p $(GEN)
-	$(BIN)/cantools generate_c_source --no-floating-point-numbers -o $(GEN) dbc/arm.dbc
-
 firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so
 
-# The generated codec is its own translation unit, compiled without -Wconversion
-# (cantools' code is not ours to fix) and with -ffunction-sections so that the
-# double-valued *_is_in_phys_range helpers it always emits are never linked.
-$(GEN_OBJ): $(GEN)/arm.c
-	$(CC) -std=c11 $(CFLAGS) -fPIC -ffunction-sections -fdata-sections -Wall -Werror -c $< -o $@
+include mk/gen.mk mk/core.mk mk/port.mk mk/test.mk mk/checks.mk mk/fuzz.mk mk/bench.mk \
+        mk/protocol.mk mk/vcan.mk
 
-$(BUILD)/core/%.o: firmware/core/src/%.c $(GEN)/arm.h $(wildcard firmware/core/include/fw/*.h)
-	@mkdir -p $(dir $@)
-	$(CC) -std=c11 $(CFLAGS) $(WARN) -fPIC -ffunction-sections -mgeneral-regs-only $(CORE_INC) -c $< -o $@
-
-$(BUILD)/port/%.o: firmware/port/linux/%.c $(GEN)/arm.h $(wildcard firmware/core/include/fw/*.h firmware/port/linux/*.h)
-	@mkdir -p $(dir $@)
-	$(CC) -std=c11 -D_GNU_SOURCE $(CFLAGS) $(WARN) $(CORE_INC) -Ifirmware/port/linux -c $< -o $@
-
-$(BUILD)/libfwcore.a: $(CORE_OBJS) $(GEN_OBJ)
-	rm -f $@ && ar rcs $@ $^
-
-# Shared build of the core for the Python tests and `armctl kin` (ctypes).
-$(BUILD)/libfwcore.so: $(CORE_OBJS) $(GEN_OBJ)
-	$(CC) -shared -Wl,--gc-sections -o $@ $^
-
-$(BUILD)/armfw: $(PORT_OBJS) $(BUILD)/libfwcore.a
-	$(CC) -Wl,--gc-sections -o $@ $(PORT_OBJS) $(BUILD)/libfwcore.a -lm
-
-test: all
+test: all test-builds
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q
 
 run: all
@@ -80,6 +65,3 @@ demo: all
 
 clean:
 	rm -rf $(BUILD) .run
-
-# Targets contributed per area (kinematics bench, float-free check, fuzzing, ...).
--include $(sort $(wildcard mk/*.mk))

@@ -1,9 +1,10 @@
 /*
  * fuzz/ctrl_testhook.c: a test-only C face of fw_ctrl for Python's ctypes
- * (tests/fuzz/test_frame_storm.py), built as build/libctrl_testhook.so and
- * linked against build/libfwcore.so, so that the code under test is the
- * shared core the other Python tests load, and Python never mirrors
- * fw_ctrl_cfg_t / fw_ctrl_t (their layouts change with the firmware).
+ * (tests/support/ctrl.py: the frame storm, the shells, the protocol facts),
+ * built as build/libctrl_testhook.so and linked against build/libfwcore.so,
+ * so that the code under test is the shared core the other Python tests
+ * load, and Python never mirrors fw_ctrl_cfg_t / fw_ctrl_t (their layouts
+ * change with the firmware).
  *
  * Ownership: the caller allocates ctrl_cfg_sizeof() and ctrl_sizeof() bytes
  * (ctypes.create_string_buffer) and passes them to every call.
@@ -17,7 +18,7 @@
 #include <string.h>
 
 #include "fw/ctrl.h"
-#include "fz_ctrl_cfg.h"
+#include "fw/ctrl_cfg.h"
 
 #define CTRL_REC_SIZE (4u + 1u + 1u + FW_CAN_MAX_LEN)
 
@@ -26,12 +27,34 @@ size_t ctrl_sizeof(void) { return sizeof(fw_ctrl_t); }
 size_t ctrl_rec_size(void) { return CTRL_REC_SIZE; }
 unsigned ctrl_outbox_max(void) { return FW_OUTBOX_MAX; }
 
-/* armfw's default configuration (lockstep or real time, node 0..15), and
- * a controller freshly initialised from it (state BOOT). */
+/* The default configuration (fw_ctrl_cfg_default(): configs/) in lockstep
+ * or real time for node 0..FW_NODE_MASK, and a controller freshly
+ * initialised from it (state BOOT). */
 void ctrl_make_default(fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, int lockstep, unsigned node_id)
 {
-    fz_cfg_default(cfg, lockstep != 0, (uint8_t)(node_id & 0x0Fu));
+    fw_ctrl_cfg_default(cfg);
+    cfg->lockstep = lockstep != 0;
+    cfg->node_id = (uint8_t)(node_id & FW_NODE_MASK);
     fw_ctrl_init(cfg, c);
+}
+
+/* Sets element elem of the configuration field `name` (fw/ctrl_cfg.h) to a
+ * nano-SI value and restarts the controller on the new configuration:
+ * 0, or -1 for an unknown field or a value out of range, -2 when the
+ * configuration as a whole fails fw_ctrl_cfg_check (the controller is then
+ * not restarted). */
+int ctrl_cfg_set(fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const char *name, unsigned elem,
+                 int64_t value_nano)
+{
+    const unsigned id = fw_cfg_field_find(name);
+    if (!fw_cfg_field_set(cfg, id, elem, value_nano)) {
+        return -1;
+    }
+    if (fw_ctrl_cfg_check(cfg, NULL, 0) != 0u) {
+        return -2;
+    }
+    fw_ctrl_init(cfg, c);
+    return 0;
 }
 
 static int drain(const fw_outbox_t *ob, uint8_t *out, size_t out_cap)
@@ -85,13 +108,40 @@ int ctrl_state(const fw_ctrl_t *c) { return (int)c->state; }
 int ctrl_fault(const fw_ctrl_t *c) { return (int)c->fault; }
 int ctrl_goal_active(const fw_ctrl_t *c) { return c->goal_active ? 1 : 0; }
 
-/* frames_rx, frames_rejected, encoder_lost, deadline_misses */
-void ctrl_counters(const fw_ctrl_t *c, uint32_t out[4])
+/* frames_rx, frames_rejected, encoder_lost, deadline_misses,
+ * outbox_overflow, send_errors */
+void ctrl_counters(const fw_ctrl_t *c, uint32_t out[6])
 {
     out[0] = c->cnt.frames_rx;
     out[1] = c->cnt.frames_rejected;
     out[2] = c->cnt.encoder_lost;
     out[3] = c->cnt.deadline_misses;
+    out[4] = c->cnt.outbox_overflow;
+    out[5] = c->cnt.send_errors;
+}
+
+/* The port's reports (fw/ctrl.h). */
+void ctrl_report_send_error(fw_ctrl_t *c) { fw_ctrl_count_send_error(c); }
+void ctrl_report_deadline_miss(fw_ctrl_t *c) { fw_ctrl_count_deadline_miss(c); }
+
+/* fw_ctrl_on_frame with an outbox that already holds `prefill` frames (as
+ * a port that did not drain it would pass): what the controller does when
+ * the outbox is full. Returns the outbox count afterwards. */
+int ctrl_on_frame_prefilled(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, uint32_t id, unsigned len,
+                            const uint8_t *data, unsigned prefill)
+{
+    fw_can_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.id = id;
+    f.len = (uint8_t)(len > FW_CAN_MAX_LEN ? FW_CAN_MAX_LEN : len);
+    if (data != NULL && f.len > 0u) {
+        memcpy(f.data, data, f.len);
+    }
+    fw_outbox_t ob;
+    memset(&ob, 0, sizeof ob);
+    ob.count = (uint8_t)(prefill > FW_OUTBOX_MAX ? FW_OUTBOX_MAX : prefill);
+    fw_ctrl_on_frame(cfg, c, &f, &ob);
+    return ob.count;
 }
 
 void ctrl_set_point(const fw_ctrl_t *c, int32_t q_rad_q28[3])

@@ -3,7 +3,13 @@
  * (fw_ctrl_on_frame) and timer (fw_ctrl_tick), built with
  * -fsanitize=fuzzer,address,undefined by mk/fuzz.mk (`make fuzz`).
  *
- * Input: two configuration bytes, then a program of operations that drive
+ * Configuration: fw_ctrl_cfg_default(), the TOML defaults the stack runs
+ * with, every watchdog on (encoder jump, following error, saturation, host
+ * timeout, joint-limit margin > 0). Two input bytes vary it (make_cfg());
+ * one bit switches the watchdogs off, to reach what they would otherwise
+ * stop first, and every variant must pass fw_ctrl_cfg_check().
+ *
+ * Input: the two configuration bytes, then a program of operations that drive
  * one fw_ctrl_t (see run_op()): raw frames of any id, flags and length
  * 0..64; well-formed frames of each kind this firmware receives; encoder
  * frames that follow the set point (so that goals are reached and the PID
@@ -23,7 +29,9 @@
  * decrease; frames_rx counts every frame and frames_rejected at most one per
  * frame; another node's frame changes nothing but frames_rx; a rejected
  * frame changes no control state; outside ENABLED the set point, trajectory
- * and PID states stay put; the tunables stay within their documented ranges.
+ * and PID states stay put; the tunables stay within their documented ranges;
+ * the outbox, drained after every call, never overflows (outbox_overflow
+ * stays 0: FW_OUTBOX_MAX suffices for the worst call).
  */
 #include <stdbool.h>
 #include <stddef.h>
@@ -34,10 +42,11 @@
 
 #include "arm.h"
 #include "fw/ctrl.h"
-#include "fz_ctrl_cfg.h"
+#include "fw/ctrl_cfg.h"
 
-#define NODE_MASK 0x0Fu
 #define MAX_TICKS_PER_INPUT 4000u    /* keeps every input fast */
+/* v (a compile-time double) in Q(bits), rounded to nearest */
+#define FZ_Q(v, bits) ((int32_t)((v) * (double)(1LL << (bits)) + ((v) >= 0 ? 0.5 : -0.5)))
 
 #define FZ_CHECK(cond, ...)                                                        \
     do {                                                                           \
@@ -83,7 +92,9 @@ static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
         FZ_Q(3000.0, 16), FZ_Q(10.0, 16), FZ_Q(0.5, 16), FZ_Q(3276.0, 16)
     };
     static const uint32_t rates[4] = {1000, 10, 20000, 250};
-    fz_cfg_default(cfg, (b0 & 1u) != 0u, (uint8_t)((b0 >> 1) & NODE_MASK));
+    fw_ctrl_cfg_default(cfg);  /* configs/: every watchdog on */
+    cfg->lockstep = (b0 & 1u) != 0u;
+    cfg->node_id = (uint8_t)((b0 >> 1) & FW_NODE_MASK);
     cfg->params.grav_comp = (b0 & 0x20u) != 0u;
     cfg->rate_hz = rates[(b1 >> 3) & 3u];
     for (int j = 0; j < 3; j++) {
@@ -95,33 +106,41 @@ static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
         }
         cfg->effort_max_nm_q16[j] = pid->effort_nm_q16;
         cfg->params.d_filter_hz[j] = (b1 & 4u) != 0u ? cfg->rate_hz / 4u : 0u;
-        pid->d_alpha_q16 = fw_pid_alpha_q16(cfg->params.d_filter_hz[j], cfg->rate_hz);
     }
     if ((b0 & 0x80u) != 0u) { /* short timers: reach every timeout quickly */
-        cfg->encoder_timeout_ticks = 3;
-        cfg->goal_timeout_ticks = 200;
+        cfg->encoder_timeout_ms = 3;
+        cfg->goal_timeout_ms = 200;
         cfg->settle_ticks = 3;
-        cfg->min_move_ticks = 5;
-        cfg->status_divider = 7;
+        cfg->min_move_ms = 5;
+        const uint32_t hz = cfg->rate_hz / 7u;
+        cfg->status_hz = hz < 1u ? 1u : (hz > 1000u ? 1000u : hz);
         cfg->trace_divider = 1;
         cfg->reach_tol_m_q24 = FZ_Q(0.05, 24);
-    } else {
-        /* main.c: times in seconds times the rate */
-        cfg->min_move_ticks = cfg->rate_hz / 2u;
-        cfg->goal_timeout_ticks = cfg->rate_hz * 10u;
-        cfg->status_divider = cfg->rate_hz / 10u;
-        cfg->encoder_timeout_ticks = cfg->rate_hz / 50u;
     }
     if ((b1 & 0x20u) != 0u) {
         cfg->trace_divider = 0;
     }
+    if ((b1 & 0x40u) != 0u) { /* watchdogs off (the margin at its widest) */
+        cfg->encoder_jump_rad_q28 = 0;
+        cfg->following_error_ms = 0;
+        cfg->saturation_ms = 0;
+        cfg->host_timeout_ms = 0;
+        cfg->joint_limit_margin_rad_q28 = FZ_Q(1.0, 28);
+    }
+    if ((b1 & 0x80u) != 0u) { /* a floor the elbow can meet, no shell tolerance */
+        cfg->kin.z_min_m_q24 = FZ_Q(0.5, 24);
+        cfg->kin.shell_tol_m_q24 = 0;
+    }
+    fw_cfg_problem_t why[1];
+    FZ_CHECK(fw_ctrl_cfg_check(cfg, why, 1) == 0u, "harness configuration refused: %s %s",
+             why[0].field, why[0].reason);
 }
 
 /* ---- invariants --------------------------------------------------------- */
 
 static bool ours(const fw_ctrl_cfg_t *cfg, uint32_t id)
 {
-    return (id & NODE_MASK) == (cfg->node_id & NODE_MASK);
+    return (id & FW_NODE_MASK) == (cfg->node_id & FW_NODE_MASK);
 }
 
 static uint8_t rx_length(uint32_t base, bool *known)
@@ -159,8 +178,8 @@ static bool tx_length(uint32_t base, uint8_t *len)
  * classic standard data frame, right length); *base gets its base id. */
 static bool accepted_frame(const fw_ctrl_cfg_t *cfg, const fw_can_frame_t *f, uint32_t *base)
 {
-    *base = f->id & ~NODE_MASK;
-    const bool bcast = *base == ARM_ESTOP_FRAME_ID && (f->id & NODE_MASK) == 0u;
+    *base = f->id & ~FW_NODE_MASK;
+    const bool bcast = *base == ARM_ESTOP_FRAME_ID && (f->id & FW_NODE_MASK) == 0u;
     bool known;
     const uint8_t want = rx_length(*base, &known);
     return (ours(cfg, f->id) || bcast) && known && f->flags == 0u && f->len == want;
@@ -255,7 +274,7 @@ static void check_outbox(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_
     *torque_frames = 0;
     for (unsigned k = 0; k < out->count; k++) {
         const fw_can_frame_t *o = &out->frame[k];
-        const uint32_t base = o->id & ~NODE_MASK;
+        const uint32_t base = o->id & ~FW_NODE_MASK;
         uint8_t want;
         FZ_CHECK(ours(cfg, o->id) && tx_length(base, &want) && o->len == want &&
                  o->flags == 0u, "emitted frame %u: id 0x%x len %u flags %u", k, o->id, o->len,
@@ -326,7 +345,10 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
              c->cnt.frames_rejected - b->cnt.frames_rejected <= (f != NULL ? 1u : 0u),
              "frames_rejected %u -> %u", b->cnt.frames_rejected, c->cnt.frames_rejected);
     FZ_CHECK(c->cnt.encoder_lost >= b->cnt.encoder_lost, "encoder_lost decreased");
-    FZ_CHECK(c->cnt.deadline_misses >= b->cnt.deadline_misses, "deadline_misses decreased");
+    FZ_CHECK(c->cnt.deadline_misses == b->cnt.deadline_misses &&
+             c->cnt.send_errors == b->cnt.send_errors, "the port's counters changed by a frame");
+    FZ_CHECK(c->cnt.outbox_overflow == 0u, "outbox overflowed (%u frames dropped)",
+             c->cnt.outbox_overflow);
     FZ_CHECK(c->steps >= b->steps && c->ticks >= b->ticks, "steps/ticks decreased");
 
     unsigned torque_frames;
@@ -342,8 +364,8 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
         FZ_CHECK(torque_frames <= (cfg->lockstep && is_encoder ? 1u : 0u),
                  "%u torque frames for id 0x%x (lockstep %d)", torque_frames, f->id,
                  cfg->lockstep);
-        const bool bcast = (f->id & ~NODE_MASK) == ARM_ESTOP_FRAME_ID &&
-                           (f->id & NODE_MASK) == 0u;
+        const bool bcast = (f->id & ~FW_NODE_MASK) == ARM_ESTOP_FRAME_ID &&
+                           (f->id & FW_NODE_MASK) == 0u;
         if (!ours(cfg, f->id) && !bcast) {
             /* another arm's frame: nothing but frames_rx may change */
             fw_ctrl_t expect = *b;
@@ -437,7 +459,7 @@ static void encoder(run_t *r, input_t *in, bool follow, uint8_t tick_step)
     m.enc_q2 = q[2];
     fw_can_frame_t f;
     memset(&f, 0, sizeof f);
-    f.id = ARM_ENCODER_FEEDBACK_FRAME_ID | (r->cfg.node_id & NODE_MASK);
+    f.id = ARM_ENCODER_FEEDBACK_FRAME_ID | (r->cfg.node_id & FW_NODE_MASK);
     f.len = (uint8_t)arm_encoder_feedback_pack(f.data, &m, sizeof f.data);
     feed(r, &f);
 }
@@ -470,7 +492,7 @@ static void run_op(run_t *r, input_t *in)
         bool known;
         const uint32_t base = rx_bases[op & 7u];
         f.id = base | ((op & 8u) != 0u && base == ARM_ESTOP_FRAME_ID
-                       ? 0u : (r->cfg.node_id & NODE_MASK));
+                       ? 0u : (r->cfg.node_id & FW_NODE_MASK));
         f.len = rx_length(base, &known);
         if (!known) {
             f.len = 8;
@@ -485,7 +507,7 @@ static void run_op(run_t *r, input_t *in)
         encoder(r, in, (op & 16u) != 0u, (uint8_t)(op & 7u));
         break;
     case 5: { /* a command (or e-stop) with the right encoding */
-        f.id = (r->cfg.node_id & NODE_MASK);
+        f.id = (r->cfg.node_id & FW_NODE_MASK);
         if ((op & 3u) == 0u) {
             f.id |= ARM_ESTOP_FRAME_ID;
             f.len = ARM_ESTOP_LENGTH;

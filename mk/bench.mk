@@ -1,10 +1,11 @@
-# Benchmarks (numbers for the issues' notes; never timed tests).
+# mk/bench.mk: benchmarks (numbers for the notes; never timed tests).
 #   make bench            all of them
 #   make bench-steps      step-response metrics per joint and gain preset, on the plant
 #   make bench-lockstep   lockstep loop speed (simulated ticks per wall second)
-#   make bench-kin        (mk/kin.mk) kinematics ns per call
+#   make bench-kin        kinematics ns per call: fixed-point core vs double C
+#                         (libm) vs numpy
 #   make busload          (mk/protocol.mk) computed bus load
-.PHONY: bench bench-steps bench-lockstep
+.PHONY: bench bench-steps bench-lockstep bench-kin
 bench: bench-kin bench-steps bench-lockstep busload
 
 bench-steps: all
@@ -12,3 +13,12 @@ bench-steps: all
 
 bench-lockstep: all
 	$(NS) run --pidfile $(BUILD)/bench-netns.pid -- $(BIN)/python bench/lockstep_speed.py
+
+# The C timing driver links the native core; the double-precision build of
+# the same algorithm (bench/kin_double.c) is compiled alongside.
+$(BUILD)/bench_kin: bench/bench_kin.c bench/kin_double.c $(native_LIB)
+	$(CC) -std=c11 -O2 -D_POSIX_C_SOURCE=199309L -Ifirmware/core/include -o $@ \
+	    bench/bench_kin.c bench/kin_double.c $(native_LIB) -lm
+
+bench-kin: $(BUILD)/bench_kin $(BUILD)/libfwcore.so $(STAMP)
+	$(BIN)/python bench/bench_kin.py --driver $(BUILD)/bench_kin

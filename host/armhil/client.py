@@ -118,18 +118,20 @@ COUNTER_NAMES = {"FC_RX": "frames_rx", "FC_REJECTED": "frames_rejected",
                  "FC_BAD_FORMAT": "bad_format", "FC_BAD_VALUE": "bad_value",
                  "FC_WRONG_STATE": "wrong_state", "FC_BAD_SEQUENCE": "bad_sequence",
                  "FC_ENCODER_LOST": "encoder_lost", "FC_DEADLINE_MISSES": "deadline_misses",
-                 "FC_FAULTS": "faults"}
+                 "FC_FAULTS": "faults", "FC_OUTBOX_OVERFLOW": "outbox_overflow",
+                 "FC_SEND_ERRORS": "send_errors"}
 
 
 def read_counters(bus: can.BusABC, node: int, timeout_s: float = 2.0) -> dict | None:
-    """All four FW_COUNTERS pages (one comes with each heartbeat), merged."""
+    """All FW_COUNTERS pages (one comes with each heartbeat), merged."""
+    n_pages = int(db().get_message_by_name("FW_COUNTERS").get_signal_by_name("FC_PAGE").maximum) + 1
     pages: dict[int, dict] = {}
     for name, sig in frames(bus, node, timeout_s):
         if name == "FW_COUNTERS":
             pages[int(sig["FC_PAGE"])] = sig
-            if len(pages) == 4:
+            if len(pages) == n_pages:
                 break
-    if len(pages) < 4:
+    if len(pages) < n_pages:
         return None
     out = {}
     for page in pages.values():
@@ -190,11 +192,18 @@ def send_estop(bus: can.BusABC, node: int):
 
 
 def param_value_q16(name: str, value: float) -> int:
-    """A parameter value as the wire's unsigned Q16, refusing what cannot be sent."""
+    """A parameter value as the wire's unsigned Q16, refusing what the
+    firmware would: its range from the firmware core's own parameter table
+    (armhil.fwcore.param_limits)."""
+    from .fwcore import param_limits
+
     if not math.isfinite(value):
         raise ArmhilError(f"{name} must be a finite number, got {value}")
-    if not 0.0 <= value <= PARAM_VALUE_MAX:
-        raise ArmhilError(f"{name} must be within 0..{PARAM_VALUE_MAX:.0f}, got {value}")
+    lim = param_limits().get(name)
+    lo, hi = (lim.min, lim.max) if lim else (0.0, PARAM_VALUE_MAX)
+    if not lo <= value <= hi:
+        unit = f" {lim.unit}" if lim and lim.unit else ""
+        raise ArmhilError(f"{name} must be within {lo:g}..{hi:g}{unit}, got {value:g}")
     return round(value * 65536)
 
 

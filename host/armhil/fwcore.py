@@ -6,8 +6,12 @@ angles Q28 rad, lengths/positions Q24 m, velocities Q24, ratios Q30
 (see firmware/core/include/fw/kin.h). Every result is computed by the C core;
 nothing here re-implements kinematics.
 
+It also exports the firmware's own limits: `param_limits()` is the
+parameter table of the core (fw/params.h), so the host checks and prints the
+ranges the firmware applies, from the same rows.
+
 The library is found at $ARMHIL_FWCORE or ROOT/build/libfwcore.so
-(`make build/libfwcore.so` builds it).
+(plain `make` builds it).
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from __future__ import annotations
 import ctypes as C
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -32,23 +36,25 @@ _I32 = C.c_int32
 _P = C.c_void_p
 
 
-class Reason(IntEnum):
-    """fw_kin_reason_t (frozen numbers: they go on the wire)."""
+def _dbc_enum(name: str, message: str, signal: str, first: dict[str, int] | None = None):
+    from armproto.dbc import names
 
-    OK = 0
-    OUTSIDE_OUTER_SHELL = 1
-    INSIDE_INNER_SHELL = 2
-    JOINT_LIMIT = 3
-    BELOW_FLOOR = 4
-    BAD_VALUE = 5
+    return IntEnum(name, {**(first or {}), **{v: k for k, v in names(message, signal).items()}})
 
 
-class Branch(IntEnum):
-    """fw_kin_branch_t."""
+#: fw_kin_reason_t and the controller's further reasons: the DBC's GS_REASON
+#: value table (OK is its 0, NONE), never a copy of the numbers.
+Reason = _dbc_enum("Reason", "GOAL_STATUS", "GS_REASON", {"OK": 0})
+#: fw_kin_branch_t: the DBC's GOAL_BRANCH value table.
+Branch = _dbc_enum("Branch", "CART_GOAL", "GOAL_BRANCH")
 
-    NEAREST = 0
-    ELBOW_A = 1
-    ELBOW_B = 2
+
+def wire_goal_resolution_m() -> float:
+    """The resolution of a goal on the wire (GOAL_X/Y/Z's scale, 0.1 mm): the
+    firmware's default shell tolerance (firmware/options.toml)."""
+    from armproto.dbc import signal
+
+    return float(signal("CART_GOAL", "GOAL_X").scale)
 
 
 class _Cfg(C.Structure):
@@ -57,6 +63,7 @@ class _Cfg(C.Structure):
         ("q_min_rad_q28", _I32 * 3),
         ("q_max_rad_q28", _I32 * 3),
         ("z_min_m_q24", _I32),
+        ("shell_tol_m_q24", _I32),
     ]
 
 
@@ -65,6 +72,18 @@ class _Solutions(C.Structure):
         ("q_rad_q28", (_I32 * 3) * 4),
         ("within_limits", C.c_bool * 4),
         ("count", C.c_uint8),
+        ("clears_floor", C.c_bool * 4),
+    ]
+
+
+class _ParamInfo(C.Structure):
+    _fields_ = [
+        ("name", C.c_char_p),
+        ("unit", C.c_char_p),
+        ("per_joint", C.c_bool),
+        ("min_q16", C.c_uint32),
+        ("max_q16", C.c_uint32),
+        ("flags", C.c_uint8),
     ]
 
 
@@ -80,9 +99,9 @@ class _Manip(C.Structure):
 # numpy mirror of fw_kin_solutions_t for the batch calls
 SOLUTIONS_DTYPE = np.dtype(
     {
-        "names": ["q", "within", "count"],
-        "formats": [(np.int32, (4, 3)), (np.bool_, (4,)), np.uint8],
-        "offsets": [0, 48, 52],
+        "names": ["q", "within", "count", "floor"],
+        "formats": [(np.int32, (4, 3)), (np.bool_, (4,)), np.uint8, (np.bool_, (4,))],
+        "offsets": [0, 48, 52, 53],
         "itemsize": C.sizeof(_Solutions),
     }
 )
@@ -109,6 +128,7 @@ _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "fw_fixed_atan2_batch": (None, [C.c_uint32, _P, _P, _P]),
     "fw_fixed_acos_batch": (None, [C.c_uint32, _P, _P]),
     "fw_fixed_sqrt_batch": (None, [C.c_uint32, _P, _P]),
+    "fw_param_info": (C.c_bool, [C.c_uint, _P]),
 }
 
 _lib: C.CDLL | None = None
@@ -209,12 +229,16 @@ class Robot:
     q_min_rad: tuple[float, float, float] = (-3.1415, -3.1415, -3.1415)
     q_max_rad: tuple[float, float, float] = (3.1415, 3.1415, 3.1415)
     floor_z_m: float = -10.0
+    #: a target this far outside a shell counts as on it (fw/kin.h); the
+    #: firmware's default is the goal's wire resolution
+    shell_tol_m: float = field(default_factory=wire_goal_resolution_m)
 
     @classmethod
     def from_config(cls, geometry: dict[str, Any] | None = None,
                     links: Sequence[float] | None = None) -> "Robot":
         """From the [geometry] table of configs/robot.toml (loaded when None);
-        `links` overrides links_m (the command line's --links)."""
+        `links` overrides links_m (the command line's --links). The shell
+        tolerance is the firmware's default, the goal's wire resolution."""
         if geometry is None:
             from armproto import config
 
@@ -237,10 +261,11 @@ class Robot:
             c.q_min_rad_q28[i] = rad_q28(self.q_min_rad[i], f"joint_min[{i}]")
             c.q_max_rad_q28[i] = rad_q28(self.q_max_rad[i], f"joint_max[{i}]")
         c.z_min_m_q24 = m_q24(max(self.floor_z_m, -127.0), "floor_z")
+        c.shell_tol_m_q24 = m_q24(self.shell_tol_m, "shell_tol")
         if lib().fw_kin_cfg_check(_ref(c)) != Reason.OK:
             raise ValueError(
                 f"unsupported robot model (need 0 < l1, l2 <= 8 m, |l0| <= 8 m, "
-                f"min <= max): links {self.links_m}")
+                f"min <= max, shell tolerance 0..0.01 m): links {self.links_m}")
         return c
 
 
@@ -275,6 +300,8 @@ class IkResult:
     #: all computed solutions (index 0: elbow A, 1: elbow B, 2/3: shoulder + pi)
     solutions: tuple[tuple[float, float, float], ...]
     within_limits: tuple[bool, ...]
+    #: the elbow at or above the floor
+    clears_floor: tuple[bool, ...] = ()
 
     @property
     def reachable(self) -> bool:
@@ -282,7 +309,9 @@ class IkResult:
 
     @property
     def valid(self) -> list[tuple[float, float, float]]:
-        return [q for q, ok in zip(self.solutions, self.within_limits) if ok]
+        """The solutions the controller may use: within the limits, elbow above the floor."""
+        return [q for q, ok, fl in zip(self.solutions, self.within_limits, self.clears_floor)
+                if ok and fl]
 
 
 def ik(p: Sequence[float], robot: Robot | None = None, q0_hint: float = 0.0) -> IkResult:
@@ -290,7 +319,8 @@ def ik(p: Sequence[float], robot: Robot | None = None, q0_hint: float = 0.0) -> 
     s = _Solutions()
     r = lib().fw_kin_ik(_ref(_cfg(robot)), _vec(p, target_q24, "p"), rad_q28(q0_hint, "q0_hint"), _ref(s))
     sols = tuple(tuple(s.q_rad_q28[i][j] / Q28 for j in range(3)) for i in range(s.count))
-    return IkResult(Reason(r), sols, tuple(bool(s.within_limits[i]) for i in range(s.count)))
+    return IkResult(Reason(r), sols, tuple(bool(s.within_limits[i]) for i in range(s.count)),
+                    tuple(bool(s.clears_floor[i]) for i in range(s.count)))
 
 
 def ik_select(p: Sequence[float], q_now: Sequence[float], branch: Branch = Branch.NEAREST,
@@ -348,8 +378,9 @@ def fk_pose_batch(q: Any, robot: Robot | None = None) -> tuple[np.ndarray, np.nd
     return R / Q30, p / Q24
 
 
-def ik_batch(p: Any, robot: Robot | None = None, q0_hint: Any = None):
-    """(reason[n], q[n, 4, 3] rad, within[n, 4])."""
+def ik_batch(p: Any, robot: Robot | None = None, q0_hint: Any = None, floor: bool = False):
+    """(reason[n], q[n, 4, 3] rad, within[n, 4]), and clears_floor[n, 4]
+    as a fourth with floor=True."""
     pi = _np_q(p, Q24, 128.0, "p")
     n = len(pi)
     out = np.zeros(n, dtype=SOLUTIONS_DTYPE)
@@ -359,6 +390,8 @@ def ik_batch(p: Any, robot: Robot | None = None, q0_hint: Any = None):
         hint = np.ascontiguousarray(np.rint(np.broadcast_to(np.asarray(q0_hint, float), (n,)) * Q28).astype(np.int32))
     lib().fw_kin_ik_batch(_ref(_cfg(robot)), n, _ptr(pi), None if hint is None else _ptr(hint),
                           _ptr(out), _ptr(reason))
+    if floor:
+        return reason, out["q"] / Q28, out["within"].copy(), out["floor"].copy()
     return reason, out["q"] / Q28, out["within"].copy()
 
 
@@ -425,4 +458,38 @@ def raw_sqrt(x: Iterable[int]) -> np.ndarray:
     xx = np.ascontiguousarray(np.asarray(x, dtype=np.uint64))
     out = np.empty(len(xx), dtype=np.uint32)
     lib().fw_fixed_sqrt_batch(len(xx), _ptr(xx), _ptr(out))
+    return out
+
+
+# ---- the firmware's parameter table (fw/params.h) --------------------------
+
+
+@dataclass(frozen=True)
+class ParamLimits:
+    """One row of the core's parameter table, in SI units."""
+
+    name: str         # as the DBC's PS_PARAM value table, lower case
+    per_joint: bool
+    min: float
+    max: float        # static; the firmware may refuse less (see note)
+    unit: str
+    note: str         # what else limits the value ("" if nothing)
+
+
+_NOTES = ((0x01, "0 or 1"), (0x02, "whole numbers"), (0x04, "at most the joint's effort_limit"),
+          (0x08, "at most the joint's effort ceiling"), (0x10, "at most the control rate / 2"))
+
+
+def param_limits() -> dict[str, ParamLimits]:
+    """{name: limits} of every parameter the firmware can tune, from its own
+    table through fw_param_info(): the ranges PARAM_SET applies."""
+    out: dict[str, ParamLimits] = {}
+    i = 0
+    info = _ParamInfo()
+    while lib().fw_param_info(i, _ref(info)):
+        note = ", ".join(text for bit, text in _NOTES if info.flags & bit)
+        name = info.name.decode()
+        out[name] = ParamLimits(name, bool(info.per_joint), info.min_q16 / 65536.0,
+                                info.max_q16 / 65536.0, info.unit.decode(), note)
+        i += 1
     return out

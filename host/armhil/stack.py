@@ -27,60 +27,11 @@ import can
 from armproto import ROOT, ArmhilError, config
 from armproto.bus import link_spec, open_bus, resolve
 from .client import GoalWaiter, goal_frame, read_status, send_command
+from .firmware_args import firmware_cmd
 from .geometry import expected_reachable
 from armproto.dbc import decode
 
 FIRMWARE = ROOT / "build" / "armfw"
-
-
-def firmware_cmd(interface: str, channel: str, node: int, lockstep: bool, gains: dict,
-                 robot_cfg: dict, rates_cfg: dict, allow_real_network: bool = False,
-                 payload: float | None = None) -> list[str]:
-    if not FIRMWARE.exists():
-        raise ArmhilError(f"{FIRMWARE} is missing: run `make` first")
-    g, m = robot_cfg["geometry"], rates_cfg["motion"]
-    csv3 = lambda v: ",".join(repr(float(x)) for x in v)  # noqa: E731
-    cmd = [str(FIRMWARE), "--can", link_spec(interface, channel), "--node", str(node),
-           "--rate", str(rates_cfg["control_hz"]),
-           "--links", csv3(g["links_m"]), "--joint-min", csv3(g["joint_min_rad"]),
-           "--joint-max", csv3(g["joint_max_rad"]), "--floor", repr(float(g["floor_z_m"])),
-           "--effort", csv3(robot_cfg["limits"]["effort_nm"]),
-           "--max-speed", repr(float(m["max_joint_speed_rad_s"])),
-           "--min-move-time", repr(float(m["min_move_time_s"])),
-           "--max-accel", repr(float(m.get("max_joint_accel_rad_s2", 0.0))),
-           "--reach-tol", repr(float(m["reach_tolerance_m"])),
-           "--settle-ticks", str(m["settle_ticks"]), "--goal-timeout", repr(float(m["goal_timeout_s"])),
-           "--trace-divider", str(rates_cfg["trace_divider"]),
-           "--status-hz", str(rates_cfg["status_hz"]),
-           "--encoder-timeout-ms", str(rates_cfg["encoder_timeout_ms"])]
-    safety = rates_cfg.get("safety", {})
-    for key, flag in (("encoder_jump_rad", "--encoder-jump"), ("encoder_stale_frames", "--encoder-stale"),
-                      ("following_error_rad", "--following-error"),
-                      ("following_error_ms", "--following-error-ms"),
-                      ("joint_limit_margin_rad", "--joint-limit-margin"),
-                      ("saturation_ms", "--saturation-ms"), ("host_timeout_ms", "--host-timeout-ms")):
-        if key in safety:
-            cmd += [flag, repr(float(safety[key]))]
-    for j in range(3):
-        cmd += ["--gains", f"{j},{gains['p'][j]},{gains['i'][j]},{gains['d'][j]},{gains['i_clamp'][j]}"]
-    mass = robot_cfg["mass"]
-    control = config.control()
-
-    def opt(key, default):  # the preset overrides configs/control.toml
-        return gains.get(key, control.get(key, default))
-
-    cmd += ["--masses", csv3(mass["link_mass_kg"]), "--casing-mass", repr(float(mass["casing_mass_kg"])),
-            "--payload", repr(float(mass["ee_mass_kg"] if payload is None else payload)),
-            "--d-filter-hz", str(int(opt("d_filter_hz", 0)))]
-    if opt("d_on_measurement", False):
-        cmd.append("--d-on-measurement")
-    if opt("gravity_comp", True):
-        cmd.append("--gravity-comp")
-    if lockstep:
-        cmd.append("--lockstep")
-    if allow_real_network:
-        cmd.append("--allow-real-network")
-    return cmd
 
 
 def plant_cmd(interface: str, channel: str, node: int, lockstep: bool,

@@ -79,7 +79,8 @@ void _start(void)
         cfg.q_min_rad_q28[j] = -843287672; /* -3.1415 */
         cfg.q_max_rad_q28[j] = 843287672;
     }
-    cfg.z_min_m_q24 = -10 * FW_Q24_ONE;
+    cfg.z_min_m_q24 = -FW_Q24_ONE / 2; /* a floor the elbow can be below */
+    cfg.shell_tol_m_q24 = 1678;        /* 0.1 mm */
     for (i = 0; i < 500u; i++) {
         int32_t q[3], p[3], t[3], J[3][3];
         fw_kin_solutions_t s;
@@ -107,6 +108,7 @@ void _start(void)
                 put_i(&l, s.q_rad_q28[j][k]);
             }
             put_i(&l, s.within_limits[j] ? 1 : 0);
+            put_i(&l, s.clears_floor[j] ? 1 : 0);
         }
         flush(&l);
     }

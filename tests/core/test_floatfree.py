@@ -1,5 +1,7 @@
-"""firmware/core is float-free: `make floatfree` (scripts/check_floatfree.sh)
-on x86-64 (-mgeneral-regs-only + nm) and for Cortex-M4 (soft float ABI)."""
+"""firmware/core is float-free: scripts/check_floatfree.sh (what `make
+floatfree` runs) on x86-64 (-mgeneral-regs-only + nm) and for Cortex-M4 (soft
+float ABI); and the Cortex-M4 build of the kinematics (build/arm/arm_kin_check,
+made by `make test`) gives the host build's results bit for bit."""
 
 import os
 import shutil
@@ -7,6 +9,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
+
+from helpers import built
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "check_floatfree.sh"
@@ -16,11 +20,15 @@ needs_arm = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
 
 
 @needs_arm
-def test_core_is_float_free():
-    r = subprocess.run(["make", "-s", "floatfree"], cwd=ROOT, capture_output=True, text=True)
+def test_core_is_float_free(tmp_path):
+    r = subprocess.run([str(SCRIPT)], cwd=ROOT, capture_output=True, text=True,
+                       env=dict(os.environ, OUT=str(tmp_path / "out")))
     print(r.stdout)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "(TOTALS)" in r.stdout
+    # every source of the core was checked, the wire glue (proto.c) included
+    sources = sorted((ROOT / "firmware" / "core" / "src").glob("*.c"))
+    assert f"ok: {len(sources)} sources" in r.stdout
 
 
 @needs_arm
@@ -53,14 +61,7 @@ def test_arm_build_is_bit_identical(tmp_path, fwcore_lib):
 
     from armhil import fwcore
 
-    exe = tmp_path / "arm_kin_check"
-    cc = subprocess.run(
-        ["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-std=c11", "-O2",
-         "-ffreestanding", "-nostdlib", "-static", "-Wall", "-Wextra", "-Werror",
-         "-Ifirmware/core/include", "-o", str(exe), "tests/core/arm_kin_check.c",
-         "firmware/core/src/fixed.c", "firmware/core/src/kin.c", "-lgcc"],
-        cwd=ROOT, capture_output=True, text=True)
-    assert cc.returncode == 0, cc.stderr
+    exe = built("arm/arm_kin_check", "arm-none-eabi-gcc builds it")
     run = subprocess.run(["qemu-arm", str(exe)], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr
     lines = run.stdout.splitlines()
@@ -72,7 +73,8 @@ def test_arm_build_is_bit_identical(tmp_path, fwcore_lib):
         cfg.l_m_q24[j] = 1 << 24
         cfg.q_min_rad_q28[j] = -843287672
         cfg.q_max_rad_q28[j] = 843287672
-    cfg.z_min_m_q24 = -10 << 24
+    cfg.z_min_m_q24 = -(1 << 23)      # as arm_kin_check.c: -0.5 m, which elbows can be below
+    cfg.shell_tol_m_q24 = 1678        # 0.1 mm
     PI, ONE = 843314857, 1 << 24
     st = [12345]
     kinds = set()
@@ -91,7 +93,8 @@ def test_arm_build_is_bit_identical(tmp_path, fwcore_lib):
         r = lib.fw_kin_ik(C.byref(cfg), t, 0, C.byref(s))
         want = [r, *p, *[J[i][k] for i in range(3) for k in range(3)]]
         for i in range(4):
-            want += [*s.q_rad_q28[i], int(s.within_limits[i])]
+            want += [*s.q_rad_q28[i], int(s.within_limits[i]), int(s.clears_floor[i])]
         assert [int(v) for v in line.split()] == want
         kinds.add(r)
-    assert {0, 1} <= kinds  # both reachable and unreachable targets were compared
+    # reachable, unreachable and floor-refused targets were all compared
+    assert {0, 1, 4} <= kinds

@@ -303,31 +303,45 @@ unit = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
 links_st = st.tuples(st.floats(0.0, 2.0), st.floats(0.05, 3.0), st.floats(0.05, 3.0))
 
 
-def _exact_class(p_q24: np.ndarray, links) -> Reason:
-    """Exact integer shell classification of a Q24 point (the oracle of the
-    shell tests: Python ints, no rounding)."""
+def _exact_class(p_q24: np.ndarray, links, tol_m: float = 0.0) -> Reason:
+    """Exact integer shell classification of a Q24 point with the shells
+    widened by tol (the oracle of the shell tests: Python ints, no rounding)."""
     l0, l1, l2 = (int(round(v * 2 ** 24)) for v in links)
+    tol = int(round(tol_m * 2 ** 24))
     x, y, z = (int(v) for v in p_q24)
     d2 = x * x + y * y + (z - l0) ** 2
-    if d2 > (l1 + l2) ** 2:
+    if d2 > (l1 + l2 + tol) ** 2:
         return Reason.OUTSIDE_OUTER_SHELL
-    if d2 < (l1 - l2) ** 2:
+    if d2 < max(abs(l1 - l2) - tol, 0) ** 2:
         return Reason.INSIDE_INNER_SHELL
     return Reason.OK
 
 
+def _on_shell(p, links) -> np.ndarray:
+    """p, or the nearest point on a shell when p lies outside it (where IK
+    takes a point of the tolerance band, fw/kin.h)."""
+    l0, l1, l2 = links
+    c = np.array([0.0, 0.0, l0])
+    d = float(np.linalg.norm(p - c))
+    dc = min(max(d, abs(l1 - l2)), l1 + l2)
+    return p if d == dc or d == 0 else c + (p - c) * (dc / d)
+
+
 def _check_point(p, robot, hint=0.0):
-    """Reason is the exact classification; OK => every solution maps back
-    to p within 0.05 mm; not OK => no solutions; never NaN."""
+    """Reason is the exact classification (shells widened by the robot's
+    tolerance); OK => every solution maps back to p, or in the tolerance band
+    to the nearest shell point, within 0.05 mm; not OK => no solutions;
+    never NaN."""
     p = q24(np.asarray(p, float))
     res = fwcore.ik(p, robot, q0_hint=hint)
-    want = _exact_class(np.rint(p * 2 ** 24), robot.links_m)
+    want = _exact_class(np.rint(p * 2 ** 24), robot.links_m, robot.shell_tol_m)
     if want == Reason.OK:
         assert res.reason in (Reason.OK, Reason.JOINT_LIMIT)
         assert len(res.solutions) == 4
+        target = _on_shell(p, robot.links_m)
         for q in res.solutions:
             assert all(math.isfinite(v) and -math.pi <= v <= math.pi + 1e-8 for v in q)
-            assert np.linalg.norm(np.array(fwcore.fk(q, robot)) - p) <= 5e-5
+            assert np.linalg.norm(np.array(fwcore.fk(q, robot)) - target) <= 5e-5
     else:
         assert res.reason == want and res.solutions == ()
     assert fwcore.workspace(p, robot) == res.reason

@@ -10,24 +10,60 @@
  * assertions check what the headers promise on those edges (bounds, reasons,
  * state changes), not the numerics the Python tests cover.
  *
+ * The configuration is fw_ctrl_cfg_default() (configs/, every watchdog on),
+ * the one the stack runs; this program also provides fw_assert_failed(), so
+ * that it sees FW_ASSERT (fw/assert.h) fire on misuse instead of trapping.
+ *
  * Output: one line per test, "ok NAME" or "not ok NAME", failed checks
  * above it, then "1..N" and "# failed K". Exit status: 0 when all passed,
  * 1 otherwise (a sanitizer abort exits earlier, without the "1..N" line).
  */
 #include <limits.h>
+#include <setjmp.h>
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "arm.h"
+#include "fw/assert.h"
 #include "fw/ctrl.h"
+#include "fw/ctrl_cfg.h"
 #include "fw/fixed.h"
 #include "fw/grav.h"
 #include "fw/kin.h"
 #include "fw/pid.h"
 #include "fw/traj.h"
-#include "fz_ctrl_cfg.h"
+
+/* v (a compile-time double) in Q(bits), rounded to nearest */
+#define FZ_Q(v, bits) ((int32_t)((v) * (double)(1LL << (bits)) + ((v) >= 0 ? 0.5 : -0.5)))
+
+/* FW_ASSERT lands here (this definition replaces the core's trap): back to
+ * the test that expected it, or a failed run if none did. */
+static jmp_buf g_assert_jump;
+static bool g_assert_armed;
+static const char *g_assert_what;
+
+_Noreturn void fw_assert_failed(const char *file, int line, const char *what)
+{
+    g_assert_what = what;
+    if (g_assert_armed) {
+        g_assert_armed = false;
+        longjmp(g_assert_jump, 1);
+    }
+    printf("# FW_ASSERT at %s:%d: %s\n", file, line, what);
+    fflush(stdout);
+    abort();
+}
+
+/* The default configuration, in one mode and for one node. */
+static void cfg_default(fw_ctrl_cfg_t *cfg, bool lockstep, uint8_t node)
+{
+    fw_ctrl_cfg_default(cfg);
+    cfg->lockstep = lockstep;
+    cfg->node_id = node;
+}
 
 /* ---- a tiny runner ------------------------------------------------------ */
 
@@ -74,7 +110,7 @@ typedef struct {
     fw_outbox_t out;
 } rig_t;
 
-static uint32_t node_id(const rig_t *r) { return r->cfg.node_id & 0x0Fu; }
+static uint32_t node_id(const rig_t *r) { return r->cfg.node_id & FW_NODE_MASK; }
 
 static void frame(rig_t *r, uint32_t base, const uint8_t *data, uint8_t len)
 {
@@ -103,7 +139,7 @@ static void tick(rig_t *r, uint32_t n)
 static const fw_can_frame_t *sent(const rig_t *r, uint32_t base)
 {
     for (unsigned k = 0; k < r->out.count; k++) {
-        if ((r->out.frame[k].id & ~0x0Fu) == base) {
+        if ((r->out.frame[k].id & ~FW_NODE_MASK) == base) {
             return &r->out.frame[k];
         }
     }
@@ -140,7 +176,7 @@ static void goal_status(const rig_t *r, uint8_t *status, uint8_t *reason)
     *status = 0xFF;
     *reason = 0xFF;
     for (unsigned k = 0; k < r->out.count; k++) {
-        if ((r->out.frame[k].id & ~0x0Fu) == ARM_GOAL_STATUS_FRAME_ID) {
+        if ((r->out.frame[k].id & ~FW_NODE_MASK) == ARM_GOAL_STATUS_FRAME_ID) {
             struct arm_goal_status_t m;
             CHECK(arm_goal_status_unpack(&m, r->out.frame[k].data, r->out.frame[k].len) == 0);
             *status = m.gs_status;
@@ -176,7 +212,7 @@ static void check_torque_frames(const rig_t *r)
 {
     for (unsigned k = 0; k < r->out.count; k++) {
         const fw_can_frame_t *f = &r->out.frame[k];
-        if ((f->id & ~0x0Fu) != ARM_TORQUE_SETPOINT_FRAME_ID) {
+        if ((f->id & ~FW_NODE_MASK) != ARM_TORQUE_SETPOINT_FRAME_ID) {
             continue;
         }
         struct arm_torque_setpoint_t t;
@@ -196,7 +232,7 @@ static void check_torque_frames(const rig_t *r)
 static void rig_up(rig_t *r, bool lockstep)
 {
     memset(r, 0, sizeof *r);
-    fz_cfg_default(&r->cfg, lockstep, 1);
+    cfg_default(&r->cfg, lockstep, 1);
     fw_ctrl_init(&r->cfg, &r->c);
     CHECK(r->c.state == FW_STATE_BOOT);
     encoder(r, 0, 0, 39322, -78643); /* home pose 0, 0.6, -1.2 rad in Q16 */
@@ -247,7 +283,7 @@ static void ctrl_state_machine(bool lockstep)
     CHECK(r.c.state == FW_STATE_ESTOP);
     if (!lockstep) { /* encoder timeout in real time */
         CHECK(command(&r, FW_CMD_CLEAR_FAULT) == 0 && command(&r, FW_CMD_ENABLE) == 0);
-        tick(&r, r.cfg.encoder_timeout_ticks + 2u);
+        tick(&r, r.c.tk.encoder_timeout + 2u);
         CHECK(r.c.state == FW_STATE_FAULT && r.c.fault == FW_FAULT_ENCODER_TIMEOUT);
         check_torque_frames(&r);
         CHECK(command(&r, FW_CMD_ENABLE) == 1);
@@ -366,6 +402,9 @@ static void test_ctrl_joint_targets(void)
     CHECK(st == FW_GOAL_REJECTED && why == FW_KIN_JOINT_LIMIT);
     const int32_t lim = FZ_Q(3.1415, 16);
     for (uint8_t mode = 0; mode < 3u; mode++) {
+        if (r.c.state != FW_STATE_ENABLED) {
+            CHECK(command(&r, FW_CMD_CLEAR_FAULT) == 0 && command(&r, FW_CMD_ENABLE) == 0);
+        }
         joint_target(&r, lim, -lim, lim, mode, (uint8_t)(31u - mode));
         goal_status(&r, &st, &why);
         CHECK(mode == 2u ? st == 0xFF : st == FW_GOAL_ACCEPTED);
@@ -374,6 +413,11 @@ static void test_ctrl_joint_targets(void)
             check_torque_frames(&r);
             CHECK(sent(&r, ARM_TORQUE_SETPOINT_FRAME_ID) != NULL);
         }
+        /* the watchdogs are on: the jump to the far end, the following
+         * error or the host timeout of a stream stopped it */
+        CHECK(r.c.state == FW_STATE_FAULT &&
+              (r.c.fault == FW_FAULT_ENCODER_JUMP || r.c.fault == FW_FAULT_FOLLOWING_ERROR ||
+               r.c.fault == FW_FAULT_HOST_TIMEOUT));
     }
     /* resend of the same tick: answered again, not stepped */
     const uint32_t steps = r.c.steps;
@@ -441,7 +485,7 @@ static void test_ctrl_params(void)
 static void kin_cfg(fw_kin_cfg_t *k)
 {
     fw_ctrl_cfg_t c;
-    fz_cfg_default(&c, false, 1);
+    cfg_default(&c, false, 1);
     *k = c.kin;
 }
 
@@ -646,7 +690,7 @@ static void test_traj_and_grav_extremes(void)
             (void)fw_traj_sample(&tr, q);
         }
         fw_ctrl_cfg_t c;
-        fz_cfg_default(&c, false, 1);
+        cfg_default(&c, false, 1);
         fw_grav_cfg_t g = c.params.grav;
         int32_t tau[3];
         fw_grav_torque(&g, &c.kin, q0, tau);
@@ -661,8 +705,122 @@ static void test_traj_and_grav_extremes(void)
     }
 }
 
+/* ---- configuration, misuse, the outbox ---------------------------------- */
+
+static bool has_problem(const fw_cfg_problem_t *p, unsigned n, const char *field, int joint)
+{
+    for (unsigned k = 0; k < n; k++) {
+        if (strcmp(p[k].field, field) == 0 && p[k].joint == joint && p[k].reason[0] != '\0') {
+            return true;
+        }
+    }
+    return false;
+}
+
+static void test_cfg_default_and_check(void)
+{
+    fw_ctrl_cfg_t cfg;
+    fw_ctrl_cfg_default(&cfg);
+    fw_cfg_problem_t p[8];
+    CHECK(fw_ctrl_cfg_check(&cfg, p, 8) == 0u);
+    /* the stack's configuration: every watchdog on */
+    CHECK(cfg.encoder_jump_rad_q28 > 0 && cfg.following_error_ms > 0 && cfg.saturation_ms > 0 &&
+          cfg.host_timeout_ms > 0 && cfg.joint_limit_margin_rad_q28 > 0);
+    fw_ctrl_cfg_t bad = cfg;
+    bad.rate_hz = 0;                                   /* would divide by zero */
+    unsigned n = fw_ctrl_cfg_check(&bad, p, 8);
+    CHECK(n >= 1u && has_problem(p, n < 8u ? n : 8u, "rate_hz", -1));
+    bad = cfg;
+    bad.status_hz = 0;
+    n = fw_ctrl_cfg_check(&bad, p, 8);
+    CHECK(n == 1u && has_problem(p, 1, "status_hz", -1));
+    bad = cfg;
+    bad.rate_hz = 100;
+    bad.status_hz = 101;
+    CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 1u && has_problem(p, 1, "status_hz", -1) &&
+          strcmp(p[0].reason, "above rate_hz") == 0);
+    bad = cfg;
+    bad.params.pid[1].p_q16 = FW_GAIN_MAX_Q16 + 1;     /* a boot gain: PARAM_SET's range */
+    CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 1u && has_problem(p, 1, "p", 1));
+    bad = cfg;
+    bad.params.pid[2].i_clamp_nm_q16 = bad.params.pid[2].effort_nm_q16 + 1;
+    CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 1u && has_problem(p, 1, "i_clamp", 2));
+    bad = cfg;
+    bad.kin.q_min_rad_q28[2] = bad.kin.q_max_rad_q28[2] + 1;
+    CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 1u && has_problem(p, 1, "joint_min", 2));
+    bad = cfg;
+    bad.kin.l_m_q24[1] = 0;
+    CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 1u && has_problem(p, 1, "links", 1));
+    /* a reason for each rejected field, all counted even beyond max */
+    bad = cfg;
+    bad.rate_hz = 0;
+    bad.settle_ticks = 0;
+    bad.encoder_stale_limit = 0;
+    n = fw_ctrl_cfg_check(&bad, p, 1);
+    CHECK(n == 4u);   /* rate_hz, settle_ticks, encoder_stale; status_hz above rate_hz */
+    /* the nano-SI setter refuses out of range and leaves the field alone */
+    bad = cfg;
+    CHECK(!fw_cfg_field_set(&bad, FW_CFG_F_RATE_HZ, 0, 0) && bad.rate_hz == cfg.rate_hz);
+    CHECK(fw_cfg_field_set(&bad, FW_CFG_F_RATE_HZ, 0, 500000000000LL) && bad.rate_hz == 500u);
+    CHECK(!fw_cfg_field_set(&bad, FW_CFG_F_COUNT, 0, 0) && !fw_cfg_field_set(&bad, FW_CFG_F_LINKS, 3, 0));
+    CHECK(fw_cfg_field_get(&cfg, FW_CFG_F_STATUS_HZ, 0) == 10000000000LL);
+    CHECK(fw_nano_to_q(INT64_MAX, 30, 9) == INT64_MAX && fw_nano_to_q(INT64_MIN, 30, 9) == INT64_MIN);
+    CHECK(fw_q_to_nano(INT64_MIN, 0, 0) == INT64_MIN && fw_nano_to_q(-1500000000LL, 1, 0) == -3);
+
+    /* misuse is FW_ASSERT: a controller on a refused configuration */
+    static fw_ctrl_t c;
+    bad = cfg;
+    bad.rate_hz = 0;
+    g_assert_what = NULL;
+    g_assert_armed = true;
+    if (setjmp(g_assert_jump) == 0) {
+        fw_ctrl_init(&bad, &c);
+        CHECK(!"fw_ctrl_init accepted rate_hz 0");
+    }
+    CHECK(!g_assert_armed && g_assert_what != NULL);
+    fw_ctrl_init(&cfg, &c);
+    fw_outbox_t out;
+    memset(&out, 0, sizeof out);
+    g_assert_what = NULL;
+    g_assert_armed = true;
+    if (setjmp(g_assert_jump) == 0) {
+        fw_ctrl_on_frame(&cfg, &c, NULL, &out);
+        CHECK(!"fw_ctrl_on_frame accepted a NULL frame");
+    }
+    CHECK(!g_assert_armed && g_assert_what != NULL);
+    g_assert_armed = false;
+}
+
+static void test_outbox_overflow_counted(void)
+{
+    rig_t r;
+    rig_up(&r, true);
+    CHECK(command(&r, FW_CMD_ENABLE) == 0);
+    /* a port that did not drain its outbox: the torque answer (and the
+     * trace of this step) do not fit */
+    const struct arm_encoder_feedback_t m = {.enc_tick = 1, .enc_q0 = 0, .enc_q1 = 39322,
+                                             .enc_q2 = -78643};
+    fw_can_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.id = ARM_ENCODER_FEEDBACK_FRAME_ID | node_id(&r);
+    f.len = 8;
+    CHECK(arm_encoder_feedback_pack(f.data, &m, sizeof f.data) == 8);
+    memset(&r.out, 0, sizeof r.out);
+    r.out.count = FW_OUTBOX_MAX;
+    const uint32_t before = r.c.cnt.outbox_overflow, steps = r.c.steps;
+    fw_ctrl_on_frame(&r.cfg, &r.c, &f, &r.out);
+    CHECK(r.out.count == FW_OUTBOX_MAX && r.c.cnt.outbox_overflow >= before + 1u);
+    CHECK(r.c.steps == steps + 1u);  /* the step ran: only its frames were lost */
+    /* the port's reports */
+    fw_ctrl_count_send_error(&r.c);
+    fw_ctrl_count_deadline_miss(&r.c);
+    CHECK(r.c.cnt.send_errors == 1u && r.c.cnt.deadline_misses == 1u);
+}
+
 int main(void)
 {
+    RUN(test_cfg_default_and_check);
+    RUN(test_outbox_overflow_counted);
     RUN(test_ctrl_state_machine_realtime);
     RUN(test_ctrl_state_machine_lockstep);
     RUN(test_ctrl_malformed_frames);

@@ -29,11 +29,11 @@ import random
 
 import pytest
 
-from fuzz_helpers import (CART_GOAL, COMMAND, COMMAND_ACK, CMD_CLEAR_FAULT, CMD_DISABLE, CMD_ENABLE, ENABLED,
+from helpers.ctrl import (CART_GOAL, COMMAND, COMMAND_ACK, CMD_CLEAR_FAULT, CMD_DISABLE, CMD_ENABLE, ENABLED,
                           ENCODER, ESTOP, ESTOPPED, FLAG_ERROR, FLAG_EXTENDED, FLAG_FD,
                           FLAG_REMOTE, GOAL_REJECTED, GOAL_STATUS, IDLE, IGNORED_BASES,
                           JOINT_TARGET, NODE_MASK, PARAM_ACK, PARAM_GET, PARAM_SET, RX_LENGTH,
-                          TORQUE, TX_LENGTH, BOOT, Ctrl, Frame, build_testhook, cart_goal,
+                          TORQUE, TX_LENGTH, BOOT, Ctrl, Frame, load_testhook, cart_goal,
                           goal_status_of, torque_of)
 
 NODE = 1
@@ -42,7 +42,7 @@ FD_LENGTHS = (12, 16, 20, 24, 32, 48, 64)
 
 @pytest.fixture(scope="module")
 def hook():
-    return build_testhook()
+    return load_testhook()
 
 
 def storm_frames(rng: random.Random) -> list[Frame]:

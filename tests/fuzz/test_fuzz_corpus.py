@@ -16,18 +16,18 @@ import subprocess
 
 import pytest
 
-from fuzz_helpers import BUILD, ROOT
+from helpers import BUILD, ROOT, built
 
 HARNESSES = ["ctrl", "pycan_msgpack"]
 
 
 @pytest.fixture(scope="module")
 def harnesses():
+    """The harnesses `make test` built (when clang is installed)."""
     if shutil.which("clang") is None:
         pytest.fail("clang not found: install clang and libclang-rt-14-dev (the fuzzer runtime)")
-    r = subprocess.run(["make", "-s", "fuzz-build"], cwd=ROOT, capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.fail(f"make fuzz-build failed:\n{r.stdout}{r.stderr}")
+    for name in HARNESSES:
+        built(f"fuzz/fuzz_{name}")
 
 
 @pytest.mark.parametrize("name", HARNESSES)

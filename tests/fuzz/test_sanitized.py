@@ -1,6 +1,7 @@
 """Issue 5 item 5: the core's host unit tests under
 -fsanitize=address,undefined -fno-sanitize-recover=all
-(tests/csan/test_core_sanitized.c, built by `make -s sanitize-test`).
+(tests/csan/test_core_sanitized.c over the core's sanitised variant, built
+by `make test` before pytest starts: make sanitize-test).
 
 Pass criteria: the program runs to its end ("1..N") with no sanitizer report
 on stderr (any undefined behaviour or bad memory access aborts it with
@@ -14,20 +15,17 @@ import subprocess
 
 import pytest
 
-from fuzz_helpers import BUILD, ROOT
+from helpers import built
 
-BINARY = BUILD / "csan" / "test_core_sanitized"
 REPORT = re.compile(r"runtime error|AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer")
 
 
 @pytest.fixture(scope="module")
 def run():
-    r = subprocess.run(["make", "-s", "sanitize-test"], cwd=ROOT, capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.fail(f"make sanitize-test failed:\n{r.stdout}{r.stderr}")
+    binary = built("csan/test_core_sanitized")
     env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0",
                UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
-    return subprocess.run([str(BINARY)], capture_output=True, text=True, timeout=600, env=env)
+    return subprocess.run([str(binary)], capture_output=True, text=True, timeout=600, env=env)
 
 
 def test_no_sanitizer_report(run):

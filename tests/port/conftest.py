@@ -1,23 +1,21 @@
-"""Fixtures for the Linux port's CAN link tests: the builds come from make
-(mk/port.mk), so a test never runs a stale binary."""
+"""Fixtures for the Linux port's CAN link tests: the builds `make test` made
+(mk/test.mk, port-probes) before pytest started."""
 
 from __future__ import annotations
 
 import ctypes
-import subprocess
 
 import pytest
 
-from port_helpers import CODEC_LIB, PROBE, PROBE_ASAN, ROOT, FwCanFrame
+from helpers import built
+from helpers.link import CODEC_LIB, PROBE, PROBE_ASAN, FwCanFrame
 
 
 @pytest.fixture(scope="session")
 def port_builds():
-    """Builds the probes and the codec library (cheap when up to date)."""
-    rel = [str(p.relative_to(ROOT)) for p in (PROBE, PROBE_ASAN, CODEC_LIB)]
-    r = subprocess.run(["make", "-s", *rel], cwd=ROOT, capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.fail(f"make {' '.join(rel)} failed:\n{r.stdout}{r.stderr}")
+    """The probes and the codec library."""
+    for path in (PROBE, PROBE_ASAN, CODEC_LIB):
+        built(path.name)
     return PROBE
 
 

@@ -20,7 +20,7 @@ import time
 import can
 import pytest
 
-from port_helpers import FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE, LinkProbe
+from helpers.link import FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE, LinkProbe
 
 
 def links_up() -> list[str]:

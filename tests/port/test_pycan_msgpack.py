@@ -16,7 +16,7 @@ import msgpack
 import pytest
 from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 
-from port_helpers import (FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE_ASAN,
+from helpers.link import (FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE_ASAN,
                       FwCanFrame)
 
 # fw_pycan_result_t (pycan_msgpack.h)

@@ -35,8 +35,9 @@ def dbc_choices(msg: str, sig: str) -> dict[int, str]:
     ("ctrl.h", "fw_state_t", "FW_STATE_", "FW_STATUS", "FS_STATE", set()),
     ("ctrl.h", "fw_fault_t", "FW_FAULT_", "FW_STATUS", "FS_FAULT", set()),
     ("ctrl.h", "fw_goal_status_t", "FW_GOAL_", "GOAL_STATUS", "GS_STATUS", set()),
-    ("ctrl.h", "fw_param_t", "FW_PARAM_", "PARAM_SET", "PS_PARAM", {"COUNT"}),
-    ("ctrl.h", "fw_param_t", "FW_PARAM_", "PARAM_GET", "PG_PARAM", {"COUNT"}),
+    ("params.h", "fw_param_t", "FW_PARAM_", "PARAM_SET", "PS_PARAM", {"COUNT"}),
+    ("params.h", "fw_param_t", "FW_PARAM_", "PARAM_GET", "PG_PARAM", {"COUNT"}),
+    ("ctrl.h", "fw_cmd_result_t", "FW_CMD_", "COMMAND_ACK", "CA_RESULT", set()),
     ("kin.h", "fw_kin_reason_t", "FW_KIN_", "GOAL_STATUS", "GS_REASON", {"OK"}),
 ])
 def test_c_enum_equals_dbc_value_table(header, typedef, prefix, msg, sig, skip):
@@ -59,7 +60,7 @@ def test_extra_goal_reasons():
 
 
 def test_param_results_and_commands():
-    res = c_enum("ctrl.h", "fw_param_result_t", "FW_PARAM_")
+    res = c_enum("params.h", "fw_param_result_t", "FW_PARAM_")
     assert dbc_choices("PARAM_ACK", "PA_RESULT") == {
         k: ("UNKNOWN_PARAM" if v == "UNKNOWN" else v) for k, v in res.items()}
     cmds = c_enum("ctrl.h", "fw_cmd_t", "FW_CMD_")

@@ -29,6 +29,9 @@ fw_kin_reason_t fw_kin_cfg_check(const fw_kin_cfg_t *cfg)
             return FW_KIN_BAD_VALUE;
         }
     }
+    if (cfg->shell_tol_m_q24 < 0 || cfg->shell_tol_m_q24 > FW_KIN_SHELL_TOL_MAX_M_Q24) {
+        return FW_KIN_BAD_VALUE;
+    }
     return FW_KIN_OK;
 }
 
@@ -145,8 +148,12 @@ static fw_kin_reason_t geometry(const fw_kin_cfg_t *cfg, const int32_t p[3], geo
     if (p == NULL || fw_kin_cfg_check(cfg) != FW_KIN_OK) {
         return FW_KIN_BAD_VALUE;
     }
-    reach = (int64_t)cfg->l_m_q24[1] + cfg->l_m_q24[2];
+    /* the shells widened by the tolerance (see fw/kin.h); the IK's clamps
+     * below turn a point in the margin into the nearest point on the shell */
+    reach = (int64_t)cfg->l_m_q24[1] + cfg->l_m_q24[2] + cfg->shell_tol_m_q24;
     inner = (int64_t)cfg->l_m_q24[1] - cfg->l_m_q24[2];
+    inner = (inner < 0 ? -inner : inner) - cfg->shell_tol_m_q24;
+    inner = inner < 0 ? 0 : inner;
     g->x = p[0];
     g->y = p[1];
     g->zr = (int64_t)p[2] - cfg->l_m_q24[0];
@@ -182,6 +189,28 @@ static bool within_limits(const fw_kin_cfg_t *cfg, const int32_t q[3])
     return true;
 }
 
+/* The elbow (joint 2's position) at or above the floor: z = l0 + l1 sin q1. */
+static bool elbow_clears_floor(const fw_kin_cfg_t *cfg, const int32_t q[3])
+{
+    const int64_t z = (int64_t)cfg->l_m_q24[0] +
+                      fw_rshift_round_i64((int64_t)cfg->l_m_q24[1] * fw_sin_q30(q[1]), 30);
+    return z >= cfg->z_min_m_q24;
+}
+
+/* No valid solution among those in mask: the floor's fault if it removed
+ * the last one within the joint limits, else the limits'. */
+static fw_kin_reason_t why_none(const fw_kin_solutions_t *s, unsigned mask)
+{
+    unsigned i;
+
+    for (i = 0; i < s->count; i++) {
+        if ((mask & (1u << i)) && s->within_limits[i]) {
+            return FW_KIN_BELOW_FLOOR;
+        }
+    }
+    return FW_KIN_JOINT_LIMIT;
+}
+
 static void clear_solutions(fw_kin_solutions_t *out)
 {
     unsigned i;
@@ -192,6 +221,7 @@ static void clear_solutions(fw_kin_solutions_t *out)
             out->q_rad_q28[i][j] = 0;
         }
         out->within_limits[i] = false;
+        out->clears_floor[i] = false;
     }
     out->count = 0;
 }
@@ -276,9 +306,10 @@ fw_kin_reason_t fw_kin_ik(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[3],
     out->count = FW_KIN_MAX_SOLUTIONS;
     for (i = 0; i < FW_KIN_MAX_SOLUTIONS; i++) {
         out->within_limits[i] = within_limits(cfg, out->q_rad_q28[i]);
-        any = any || out->within_limits[i];
+        out->clears_floor[i] = elbow_clears_floor(cfg, out->q_rad_q28[i]);
+        any = any || (out->within_limits[i] && out->clears_floor[i]);
     }
-    return any ? FW_KIN_OK : FW_KIN_JOINT_LIMIT;
+    return any ? FW_KIN_OK : why_none(out, 0xFu);
 }
 
 fw_kin_reason_t fw_kin_workspace(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[3])
@@ -317,12 +348,12 @@ fw_kin_reason_t fw_kin_ik_select(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[
     default: return FW_KIN_BAD_VALUE;
     }
     reason = fw_kin_ik(cfg, p_m_q24, q_now_rad_q28[0], &s);
-    if (reason != FW_KIN_OK && reason != FW_KIN_JOINT_LIMIT) {
-        return reason;
+    if (s.count == 0u) {
+        return reason; /* invalid, outside a shell or the tip below the floor */
     }
     for (i = 0; i < s.count; i++) {
         int64_t d = 0;
-        if (!s.within_limits[i] || !(mask & (1u << i))) {
+        if (!s.within_limits[i] || !s.clears_floor[i] || !(mask & (1u << i))) {
             continue;
         }
         /* distance: the largest wrapped joint difference (the move's duration
@@ -338,7 +369,7 @@ fw_kin_reason_t fw_kin_ik_select(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[
         }
     }
     if (best < 0) {
-        return FW_KIN_JOINT_LIMIT;
+        return why_none(&s, mask);
     }
     for (j = 0; j < 3u; j++) {
         q_out_rad_q28[j] = s.q_rad_q28[best][j];

@@ -41,4 +41,7 @@ def _do_status(args) -> int:
               f"repeated/stale/out of order {s['bad_sequence']}")
     print(f"  encoder frames lost {s['encoder_lost']}, deadline misses {s['deadline_misses']}"
           + (f", faults raised {s['faults']}" if counters else ""))
+    if counters:
+        print(f"  frames not sent: outbox full {s['outbox_overflow']}, "
+              f"send errors {s['send_errors']}")
     return 0

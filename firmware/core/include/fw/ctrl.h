@@ -1,30 +1,50 @@
 /*
- * fw/ctrl.h: the joint controller, its state machine and its CAN protocol,
- * hardware-free.
+ * fw/ctrl.h: the joint controller: its state, its state machine and the
+ * calls a port makes into it. Hardware-free.
  *
- * Owns the firmware's state: the latest encoder reading, the trajectory,
- * three PID loops, the active goal, the tunable parameters and the counters.
- * Frames come in through fw_ctrl_on_frame(); frames to send go out through an
- * outbox the caller drains to its CAN port after every call.
+ * The controller is one fw_ctrl_t, owned by the caller (no allocation, no
+ * statics), run on one const configuration (fw/ctrl_cfg.h) that passed
+ * fw_ctrl_cfg_check(). The port hands in every received frame
+ * (fw_ctrl_on_frame) and, in real time, a timer tick (fw_ctrl_tick); the
+ * frames to send are appended to an outbox the caller owns and drains to its
+ * CAN port after every call. A frame that does not fit the outbox is dropped
+ * and counted (outbox_overflow), never written past the end. Not
+ * thread-safe: one caller, one context.
+ *
+ * Where the code lives (each file's first comment says its one job):
+ *   src/ctrl.c      state machine, watchdogs, the control step, the tick
+ *   src/motion.c    goals: acceptance (IK, Cartesian lines), set points, tracking
+ *   src/params.c    the tunable parameters as a table (fw/params.h)
+ *   src/ctrl_cfg.c  the boot configuration as a table (fw/ctrl_cfg.h)
+ *   src/telemetry.c what is reported and when (heartbeat, counters, trace)
+ *   src/proto.c     the wire: the only file that includes the generated
+ *                   arm.h; frame handlers, dispatch and the frames we send
  *
  * Two timing modes (fw_ctrl_cfg_t.lockstep):
  *   real time  the port calls fw_ctrl_tick() at rate_hz on a monotonic timer;
- *              each tick uses the latest encoder frame.
+ *              each tick runs a control step on the latest encoder frame and
+ *              the real-time watchdogs (encoder timeout), and sends the
+ *              heartbeat every rate_hz / status_hz ticks.
  *   lockstep   every new ENCODER_FEEDBACK frame runs one control step and is
  *              answered by a TORQUE_SETPOINT carrying the same tick; a repeated
  *              tick is answered again with the same frame (idempotent), so the
- *              plant may resend after a loss. fw_ctrl_tick() only ages timers.
+ *              plant may resend after a loss; the heartbeat goes out every
+ *              rate_hz / status_hz steps. The plant's frames are the clock:
+ *              fw_ctrl_tick() only counts the call (ticks) and does nothing
+ *              else, so a port need not call it in lockstep.
  *
  * State machine (FS_STATE): BOOT -(first encoder frame)-> IDLE
  * -(COMMAND ENABLE)-> ENABLED -(DISABLE)-> IDLE; any -(ESTOP)-> ESTOP;
- * ENABLED -(detected fault)-> FAULT; FAULT/ESTOP -(CLEAR_FAULT)-> IDLE.
- * Outside ENABLED the torque is zero and the brake is requested.
+ * ENABLED -(detected fault)-> FAULT; FAULT/ESTOP -(CLEAR_FAULT)-> IDLE (BOOT
+ * if no encoder frame was ever seen). Outside ENABLED the torque is zero
+ * and the brake is requested; a goal under way is aborted.
  *
- * The boot configuration (fw_ctrl_cfg_t) is const; the parameters a host may
- * tune over CAN (gains, filter, gravity compensation, payload, speed) are a
- * copy inside the state (fw_ctrl_params_t), changed only between two steps.
- *
- * Counters only grow (they wrap on the wire). Not thread-safe: one caller.
+ * Errors: a bad frame is answered where the protocol has an answer, counted
+ * by cause and never applied; trouble at the port boundary (a send that
+ * failed, a missed deadline, an undecodable datagram) is reported with the
+ * fw_ctrl_count_*() calls and reaches FW_COUNTERS; misuse (NULL pointers, a
+ * configuration fw_ctrl_cfg_check() refuses) is FW_ASSERT (fw/assert.h).
+ * Counters only grow (they wrap on the wire).
  */
 #ifndef FW_CTRL_H
 #define FW_CTRL_H
@@ -33,10 +53,20 @@
 #include <stdint.h>
 
 #include "fw/can_frame.h"
-#include "fw/grav.h"
+#include "fw/ctrl_cfg.h"
 #include "fw/kin.h"
+#include "fw/params.h"
 #include "fw/pid.h"
 #include "fw/traj.h"
+
+/* Protocol facts the core needs as constants (each is checked against
+ * dbc/arm.dbc by tests/protocol/test_protocol_facts.py). */
+#define FW_NODE_ID_BITS 4u          /* DBC network attribute NodeIdBits */
+#define FW_NODE_MASK ((1u << FW_NODE_ID_BITS) - 1u)
+#define FW_ENC_TICK_MOD 128u        /* 2 ** ENC_TICK's length: the tick wraps here */
+#define FW_JT_SEQ_MOD 32u           /* 2 ** JT_SEQ's length */
+#define FW_JOINT_TARGET_ID_BASE 224u /* DBC attribute JointTargetGoalIdBase: JOINT_TARGET
+                                        frames are answered with GOAL_STATUS ids 224 + JT_SEQ */
 
 /* States; the numbers go on the wire (FS_STATE in dbc/arm.dbc). */
 typedef enum {
@@ -68,83 +98,50 @@ typedef enum {
 #define FW_REASON_WRONG_STATE 6u  /* not ENABLED (GS_STATE says where it is) */
 #define FW_REASON_TIMEOUT     7u
 #define FW_REASON_FAULT       8u  /* a fault ended the goal (GS_FAULT names it) */
-/* JOINT_TARGET frames are answered with GOAL_STATUS ids 224 + JT_SEQ. */
-#define FW_JOINT_TARGET_ID_BASE 224u
-
-/* Tunable parameters (PS_PARAM); numbers go on the wire. */
-typedef enum {
-    FW_PARAM_P = 0, FW_PARAM_I = 1, FW_PARAM_D = 2, FW_PARAM_I_CLAMP = 3,
-    FW_PARAM_EFFORT_LIMIT = 4, FW_PARAM_D_FILTER_HZ = 5, FW_PARAM_D_ON_MEASUREMENT = 6,
-    FW_PARAM_GRAVITY_COMP = 7, FW_PARAM_PAYLOAD_KG = 8, FW_PARAM_MAX_SPEED = 9,
-    FW_PARAM_COUNT = 10
-} fw_param_t;
-
-typedef enum {
-    FW_PARAM_OK = 0, FW_PARAM_OUT_OF_RANGE = 1, FW_PARAM_UNKNOWN = 2,
-    FW_PARAM_BAD_JOINT = 3, FW_PARAM_WRONG_STATE = 4
-} fw_param_result_t;
 
 /* COMMAND codes (CMD_CODE); COMMAND_ACK also answers ESTOP, with code 0. */
 typedef enum { FW_CMD_ESTOP_ACK = 0, FW_CMD_ENABLE = 1, FW_CMD_DISABLE = 2,
                FW_CMD_CLEAR_FAULT = 3 } fw_cmd_t;
-
-/* The largest gain a host may set (N*m/rad, N*m/(rad*s), N*m*s/rad). */
-#define FW_GAIN_MAX_Q16 ((int32_t)30000 << 16)
-
-typedef struct {
-    fw_pid_cfg_t  pid[3];
-    uint32_t      d_filter_hz[3];   /* 0: no filter (as reported back) */
-    fw_grav_cfg_t grav;
-    bool          grav_comp;
-    int32_t       max_speed_rad_s_q16;
-} fw_ctrl_params_t;
-
-typedef struct {
-    fw_kin_cfg_t kin;
-    fw_ctrl_params_t params;        /* initial values of the tunables */
-    int32_t  effort_max_nm_q16[3];  /* hard ceiling for EFFORT_LIMIT */
-    uint32_t rate_hz;               /* control rate, e.g. 1000 */
-    uint8_t  node_id;               /* 0..15, low bits of every arbitration id */
-    bool     lockstep;
-    uint32_t min_move_ticks;
-    int32_t  max_accel_rad_s2_q16;  /* joint acceleration limit of moves; <= 0: none */
-    int32_t  reach_tol_m_q24;       /* goal reached inside this distance... */
-    uint32_t settle_ticks;          /* ...for this many consecutive ticks */
-    uint32_t goal_timeout_ticks;    /* after acceptance; then ABORTED */
-    uint32_t trace_divider;         /* SETPOINT_TRACE every N steps (0: off) */
-    uint32_t status_divider;        /* FW_STATUS every N ticks */
-    uint32_t encoder_timeout_ticks; /* real time: no encoder frame -> FAULT */
-    /* watchdogs and limits; a zero tick count disables the check */
-    int32_t  encoder_jump_rad_q28;  /* largest plausible change per tick */
-    uint32_t encoder_stale_limit;   /* stale encoder frames in a row -> FAULT */
-    int32_t  following_error_rad_q28;
-    uint32_t following_error_ticks;
-    int32_t  joint_limit_margin_rad_q28;
-    uint32_t saturation_ticks;
-    uint32_t host_timeout_ticks;    /* streamed JOINT_TARGETs must come this often */
-} fw_ctrl_cfg_t;
+/* COMMAND_ACK results (CA_RESULT). */
+typedef enum { FW_CMD_OK = 0, FW_CMD_WRONG_STATE = 1, FW_CMD_UNKNOWN_COMMAND = 2 }
+    fw_cmd_result_t;
 
 /* Counters only grow (libcanard style). frames_rejected is the sum of the
- * bad_* and wrong_state causes. */
+ * bad_* and wrong_state causes; the last four are trouble of this node, not
+ * of a frame, and reach FW_COUNTERS too. */
 typedef struct {
     uint32_t frames_rx;         /* every frame handed in */
     uint32_t frames_rejected;   /* ours, and not applied */
     uint32_t bad_length;        /* DLC does not match the DBC */
     uint32_t unknown_id;        /* an id of this node that the DBC does not define */
-    uint32_t bad_format;        /* extended id, RTR, FD or error frame */
+    uint32_t bad_format;        /* extended id, RTR, FD or error frame; undecodable */
     uint32_t bad_value;         /* a signal outside its range or meaning */
     uint32_t wrong_state;       /* not allowed in this state */
     uint32_t bad_sequence;      /* repeated, stale or out-of-order control frames */
     uint32_t encoder_lost;      /* tick gaps seen in ENCODER_FEEDBACK */
-    uint32_t deadline_misses;   /* reported by the port */
+    uint32_t deadline_misses;   /* reported by the port (fw_ctrl_count_deadline_miss) */
     uint32_t faults;            /* transitions into FAULT */
+    uint32_t outbox_overflow;   /* frames dropped because the outbox was full */
+    uint32_t send_errors;       /* reported by the port (fw_ctrl_count_send_error) */
 } fw_ctrl_counters_t;
+
+/* Tick counts derived from the configuration's durations at init. */
+typedef struct {
+    uint32_t min_move;
+    uint32_t goal_timeout;
+    uint32_t status_divider;    /* rate_hz / status_hz, >= 1 */
+    uint32_t encoder_timeout;
+    uint32_t following_error;   /* 0: off */
+    uint32_t saturation;        /* 0: off */
+    uint32_t host_timeout;      /* 0: off */
+} fw_ctrl_ticks_t;
 
 typedef struct {
     fw_state_t state;
     fw_fault_t fault;
     fw_ctrl_counters_t cnt;
-    fw_ctrl_params_t prm;
+    fw_ctrl_params_t prm;       /* the tunables in force */
+    fw_ctrl_ticks_t tk;         /* from the configuration; constant after init */
     /* feedback */
     bool     have_encoder;
     uint8_t  enc_tick;
@@ -162,16 +159,15 @@ typedef struct {
     fw_traj_t traj;             /* joint move, or the path parameter of a line */
     bool     line;              /* Cartesian line: traj.q_*[0] is s in Q28 */
     int32_t  line_from_m_q24[3];
-    fw_kin_branch_t line_branch;
     fw_pid_state_t pid[3];
     int32_t  tau_nm_q16[3];
     uint32_t steps;             /* control steps run */
-    uint32_t ticks;             /* timer ticks (real time) or steps (lockstep) */
+    uint32_t ticks;             /* fw_ctrl_tick() calls */
     uint32_t status_count;      /* heartbeats sent: selects the FW_COUNTERS page */
     /* goal */
     bool     goal_active;
     uint8_t  goal_id;
-    int32_t  goal_m_q24[3];
+    int32_t  goal_m_q24[3];     /* as received; the arm may stop on a shell short of it */
     uint32_t goal_elapsed;
     uint32_t goal_settled;
     /* the last goal status, repeated with every heartbeat so that a host
@@ -186,25 +182,34 @@ typedef struct {
 #define FW_OUTBOX_MAX 12
 typedef struct {
     fw_can_frame_t frame[FW_OUTBOX_MAX];
-    uint8_t count;
+    uint8_t count;              /* 0..FW_OUTBOX_MAX; the caller empties it */
 } fw_outbox_t;
 
+/* Starts a controller on cfg (state BOOT); cfg must pass fw_ctrl_cfg_check()
+ * (FW_ASSERT) and stay unchanged while c runs on it. */
 void fw_ctrl_init(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c);
 
-/* Hands in one received frame; frames to send are appended to out. */
+/* Hands in one received frame, of any id, flags and length (len <= 64);
+ * frames to send are appended to out. */
 void fw_ctrl_on_frame(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
                       const fw_can_frame_t *f, fw_outbox_t *out);
 
-/* The port got something off the bus that is not a CAN frame at all (an
- * undecodable datagram): counted as received and rejected (bad_format). */
-void fw_ctrl_count_undecodable(fw_ctrl_t *c);
-
-/* One timer tick (rate_hz). Runs a control step in real time mode. */
+/* One timer tick: see the timing modes above. */
 void fw_ctrl_tick(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out);
 
-/* Sets one tunable parameter (value unsigned Q16, as PS_VALUE) and returns
- * the result; *active_q16 receives the value now in force. Also what a
- * PARAM_SET frame does. */
+/* The port's reports, counted into FW_COUNTERS:
+ *   undecodable   something off the bus that is not a CAN frame at all (an
+ *                 undecodable datagram): counted as received and rejected
+ *                 (bad_format)
+ *   send_error    a frame of the outbox the port could not send
+ *   deadline_miss a timer tick that came a whole period late */
+void fw_ctrl_count_undecodable(fw_ctrl_t *c);
+void fw_ctrl_count_send_error(fw_ctrl_t *c);
+void fw_ctrl_count_deadline_miss(fw_ctrl_t *c);
+
+/* PARAM_SET / PARAM_GET on the parameters in force (fw_param_set/_get on
+ * c->prm): the result, and *active_q16 / *value_q16 the value now in force
+ * (0 when the parameter or joint does not exist). */
 fw_param_result_t fw_ctrl_set_param(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, uint8_t joint,
                                     uint8_t param, uint32_t value_q16, uint32_t *active_q16);
 fw_param_result_t fw_ctrl_get_param(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *c, uint8_t joint,

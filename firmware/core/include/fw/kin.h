@@ -40,8 +40,14 @@ typedef struct {
     int32_t l_m_q24[3];          /* l0, l1, l2 */
     int32_t q_min_rad_q28[3];    /* joint limits, inclusive */
     int32_t q_max_rad_q28[3];
-    int32_t z_min_m_q24;         /* workspace floor: z >= z_min */
+    int32_t z_min_m_q24;         /* floor: tip and elbow z >= z_min */
+    int32_t shell_tol_m_q24;     /* 0..FW_KIN_SHELL_TOL_MAX_M_Q24: a target this
+                                    far outside a shell counts as on it, and IK
+                                    reaches the nearest point of the shell */
 } fw_kin_cfg_t;
+
+/* The largest shell tolerance a model may have (1 cm). */
+#define FW_KIN_SHELL_TOL_MAX_M_Q24 (FW_Q24_ONE / 100)
 
 /* IK branch request (GOAL_BRANCH in the DBC). */
 typedef enum {
@@ -54,11 +60,14 @@ typedef enum {
 
 typedef struct {
     int32_t q_rad_q28[FW_KIN_MAX_SOLUTIONS][3];
-    bool    within_limits[FW_KIN_MAX_SOLUTIONS];
+    bool    within_limits[FW_KIN_MAX_SOLUTIONS]; /* all three joints within limits */
     /* index 0: elbow A, 1: elbow B, 2: elbow A with shoulder turned by pi,
      * 3: elbow B with shoulder turned by pi */
     uint8_t count;               /* solutions computed (0..4) */
+    bool    clears_floor[FW_KIN_MAX_SOLUTIONS];  /* the elbow (joint 2's
+                                    position) is at or above the floor */
 } fw_kin_solutions_t;
+/* A solution is valid when it is within_limits and clears_floor. */
 
 /* Forward kinematics: end-effector position. */
 void fw_kin_fk(const fw_kin_cfg_t *cfg, const int32_t q_rad_q28[3],
@@ -69,7 +78,7 @@ fw_kin_reason_t fw_kin_workspace(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[
 
 /* All IK solutions of a position. q0_hint_rad_q28 is used on the z axis
  * (r ~ 0) where q0 is free. Returns FW_KIN_OK when at least one solution is
- * within limits, else the reason. */
+ * valid (within the limits, elbow above the floor), else the reason. */
 fw_kin_reason_t fw_kin_ik(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[3],
                           int32_t q0_hint_rad_q28, fw_kin_solutions_t *out);
 
@@ -86,18 +95,26 @@ fw_kin_reason_t fw_kin_ik_select(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[
  * |l0| <= 8 m, q_min <= q_max per joint. Positions may be any int32 Q24.
  *
  * Return values of fw_kin_ik / fw_kin_ik_select / fw_kin_workspace, and the
- * order the constraints are checked in (the first failure is returned):
+ * order the constraints are checked in (the first failure is returned;
+ * d = |p - (0,0,l0)|, tol = shell_tol_m_q24):
  *   1. FW_KIN_BAD_VALUE            NULL pointer, unsupported cfg, bad branch
- *   2. FW_KIN_OUTSIDE_OUTER_SHELL  |p - (0,0,l0)| > l1 + l2
- *   3. FW_KIN_INSIDE_INNER_SHELL   |p - (0,0,l0)| < |l1 - l2|
- *   4. FW_KIN_BELOW_FLOOR          p.z < z_min
+ *   2. FW_KIN_OUTSIDE_OUTER_SHELL  d > l1 + l2 + tol
+ *   3. FW_KIN_INSIDE_INNER_SHELL   d < |l1 - l2| - tol
+ *   4. FW_KIN_BELOW_FLOOR          p.z < z_min, or every solution (of the
+ *                                  requested branch, for ik_select) within the
+ *                                  joint limits has its elbow below z_min
  *   5. FW_KIN_JOINT_LIMIT          no IK solution (of the requested branch,
  *                                  for ik_select) within the joint limits
  * Why this order: validity first (nothing else is meaningful otherwise);
  * then the arm's own geometric reach, which no configuration change can fix;
- * then the configured environment (floor), then the configurable limits,
- * which also is the only check that needs the IK. Points exactly on a shell
- * are reachable (the comparisons are exact in Q48 m^2).
+ * then the configured environment (floor), then the configurable limits.
+ * The floor is reported for the elbow only when it is what removed the last
+ * solution within the joint limits. Points exactly on a shell are reachable
+ * (the comparisons are exact in Q48 m^2). A point outside a shell by at most
+ * tol gets the solutions of the nearest point on that shell (the arm
+ * stretched, or folded, towards p): a goal sent on the shell may land just
+ * outside it after the wire's rounding (0.1 mm) and Q24's; tol = the wire's
+ * resolution accepts it, and reaching the shell is then the best there is.
  * ------------------------------------------------------------------------ */
 
 /* The z-axis band: for r = sqrt(x^2 + y^2) <= this, q0 is free and IK keeps
@@ -105,7 +122,8 @@ fw_kin_reason_t fw_kin_ik_select(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[
  * is off by at most this radius (0.95 um). */
 #define FW_KIN_AXIS_EPS_M_Q24 16
 
-/* Validity of a model: FW_KIN_OK or FW_KIN_BAD_VALUE. */
+/* Validity of a model: FW_KIN_OK or FW_KIN_BAD_VALUE (also for a shell
+ * tolerance outside 0..FW_KIN_SHELL_TOL_MAX_M_Q24). */
 fw_kin_reason_t fw_kin_cfg_check(const fw_kin_cfg_t *cfg);
 
 /* One row of a modified (Craig) D-H table; the transform of the row is

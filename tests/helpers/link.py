@@ -1,6 +1,6 @@
-"""Helpers for the Linux port's CAN link tests (imported by conftest.py and
-the tests; a plain module because `conftest` is not importable by name when
-several test directories have one)."""
+"""The Linux port's CAN link from Python: build/port_probe (and its ASan
+twin) in `link` mode, one command line in and one line out, and the
+fw_can_frame_t layout for the codec library's ctypes calls."""
 
 from __future__ import annotations
 
@@ -8,13 +8,14 @@ import ctypes
 import subprocess
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-BUILD = ROOT / "build"
+from . import BUILD
+
 PROBE = BUILD / "port_probe"
 PROBE_ASAN = BUILD / "port_probe_asan"
 CODEC_LIB = BUILD / "libpycan_msgpack.so"
 
 FLAG_EXTENDED, FLAG_REMOTE, FLAG_FD, FLAG_ERROR = 0x01, 0x02, 0x04, 0x08
+
 
 class FwCanFrame(ctypes.Structure):
     """fw_can_frame_t (firmware/core/include/fw/can_frame.h)."""

@@ -1,0 +1,159 @@
+"""armfw's command line from configs/: the launcher's side of the firmware's
+one option table.
+
+The table is firmware/options.toml: per option, the core field or parameter it
+sets and where its value comes from in configs/ (see that file's header). It
+is compiled into build/armfw, which exports it: `armfw --describe-config
+--json` lists every option it accepts with its unit, range, default and
+sources. `firmware_cmd()` builds the argv from that export, so the launcher
+passes exactly the options this binary was built with; there is no second
+copy of the TOML -> flag mapping here. The build (scripts/gen_fw_config.py)
+resolves the same sources with `config_values()` to generate the core's
+defaults, so `fw_ctrl_cfg_default()` is what `firmware_cmd()` would pass.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from armproto import ROOT, ArmhilError, config
+from armproto.bus import link_spec
+
+FIRMWARE = ROOT / "build" / "armfw"
+OPTIONS_TABLE = ROOT / "firmware" / "options.toml"
+
+
+class _Missing:
+    def __repr__(self) -> str:
+        return "MISSING"
+
+
+MISSING = _Missing()
+
+
+def table_rows(path: str | Path = OPTIONS_TABLE) -> list[dict[str, Any]]:
+    """The rows of firmware/options.toml (what the build compiles in)."""
+    rows = config.load_toml(path).get("option")
+    if not isinstance(rows, list) or not rows:
+        raise ArmhilError(f"{path}: no [[option]] rows")
+    return rows
+
+
+@lru_cache(maxsize=8)
+def _describe(firmware: str, mtime_ns: int) -> tuple[dict[str, Any], ...]:
+    try:
+        r = subprocess.run([firmware, "--describe-config", "--json"], capture_output=True,
+                           text=True, timeout=30)
+    except OSError as e:
+        raise ArmhilError(f"cannot run {firmware}: {e}") from None
+    if r.returncode != 0:
+        raise ArmhilError(f"{firmware} --describe-config failed: {r.stderr.strip()}")
+    try:
+        return tuple(json.loads(r.stdout)["options"])
+    except (ValueError, KeyError) as e:
+        raise ArmhilError(f"{firmware} --describe-config: unreadable answer ({e})") from None
+
+
+def describe(firmware: str | Path = FIRMWARE) -> list[dict[str, Any]]:
+    """The options a firmware binary accepts (`armfw --describe-config --json`)."""
+    path = Path(firmware)
+    if not path.exists():
+        raise ArmhilError(f"{path} is missing: run `make` first")
+    return list(_describe(str(path), path.stat().st_mtime_ns))
+
+
+def _lookup(table: Mapping[str, Any], dotted: str) -> Any:
+    node: Any = table
+    for key in dotted.split("."):
+        if not isinstance(node, Mapping) or key not in node:
+            return MISSING
+        node = node[key]
+    return node
+
+
+def resolve(source: str, configs: Mapping[str, Mapping[str, Any]], gains: Mapping[str, Any]) -> Any:
+    """One source of firmware/options.toml: its value, or MISSING."""
+    kind, _, key = source.partition(":")
+    if kind == "gains":
+        return _lookup(gains, key)
+    if kind == "dbc":
+        from armproto.dbc import signal
+
+        message, name, attr = key.split(".")
+        return getattr(signal(message, name), attr)
+    if kind not in configs:
+        raise ArmhilError(f"option source {source!r}: unknown file {kind!r}")
+    return _lookup(configs[kind], key)
+
+
+def default_configs() -> dict[str, dict[str, Any]]:
+    return {"robot.toml": config.robot(), "rates.toml": config.rates(),
+            "control.toml": config.control(), "bus.toml": config.bus()}
+
+
+def config_values(rows: Iterable[Mapping[str, Any]], gains: Mapping[str, Any],
+                  configs: Mapping[str, Mapping[str, Any]] | None = None,
+                  overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """{option name: value} for every row whose value configs/ (or the
+    preset, or overrides by option name) gives; rows without one are left
+    out (the firmware's default then applies)."""
+    configs = default_configs() if configs is None else configs
+    overrides = dict(overrides or {})
+    out: dict[str, Any] = {}
+    for row in rows:
+        name = row["name"]
+        if name in overrides:
+            if overrides[name] is not None:
+                out[name] = overrides[name]
+            continue
+        for source in row.get("source", []):
+            v = resolve(source, configs, gains)
+            if v is not MISSING:
+                out[name] = v
+                break
+    return out
+
+
+def _number(v: Any, what: str) -> str:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ArmhilError(f"firmware option --{what}: expected a number, got {v!r}")
+    return str(v) if isinstance(v, int) else repr(float(v))
+
+
+def format_args(rows: Iterable[Mapping[str, Any]], values: Mapping[str, Any]) -> list[str]:
+    """argv words for the values, in the table's order: `--NAME a,b,c`, and
+    `--NAME` / `--no-NAME` for a flag."""
+    args: list[str] = []
+    for row in rows:
+        name = row["name"]
+        if name not in values:
+            continue
+        v = values[name]
+        if row.get("flag"):
+            args.append(f"--{name}" if v else f"--no-{name}")
+        elif isinstance(v, (list, tuple)):
+            args += [f"--{name}", ",".join(_number(x, name) for x in v)]
+        else:
+            args += [f"--{name}", _number(v, name)]
+    return args
+
+
+def firmware_cmd(interface: str, channel: str, node: int, lockstep: bool, gains: dict,
+                 robot_cfg: dict, rates_cfg: dict, allow_real_network: bool = False,
+                 payload: float | None = None, firmware: str | Path | None = None) -> list[str]:
+    """armfw's argv for a bus, a node, a mode, a gain preset (its dict) and
+    the robot and rate configs; payload (kg) overrides the robot's."""
+    exe = Path(firmware or os.environ.get("ARMHIL_FIRMWARE", FIRMWARE))
+    rows = describe(exe)
+    configs = dict(default_configs(), **{"robot.toml": robot_cfg, "rates.toml": rates_cfg})
+    values = config_values(rows, gains, configs,
+                           overrides={"node": node, "lockstep": lockstep, "payload": payload})
+    cmd = [str(exe), "--can", link_spec(interface, channel), *format_args(rows, values)]
+    if allow_real_network:
+        cmd.append("--allow-real-network")
+    return cmd

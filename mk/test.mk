@@ -1,0 +1,58 @@
+# mk/test.mk: what the tests need built, all of it before pytest starts
+# (`make test` depends on test-builds; no test runs make):
+#   make test-builds    everything below that this machine's tools allow
+#   make ctrl-testhook  build/libctrl_testhook.so: a ctypes face of fw_ctrl
+#                       (fuzz/ctrl_testhook.c) over build/libfwcore.so
+#   make port-probes    build/port_probe (+ _asan): tests/port/link_probe.c
+#                       over the port's CAN link; build/libpycan_msgpack.so:
+#                       the msgpack codec alone, for ctypes
+#   make sanitize-test  build/csan/test_core_sanitized: the core's host unit
+#                       tests (tests/csan) over the sanitised core
+#   build/arm/arm_kin_check  the Cortex-M4 build of the kinematics for
+#                       qemu-arm (tests/core/test_floatfree.py), when
+#                       arm-none-eabi-gcc is installed
+#   the fuzz harnesses (mk/fuzz.mk), whose seed corpus the tests replay, when
+#   clang is installed
+have = $(shell command -v $(firstword $(1)) 2>/dev/null)
+
+.PHONY: test-builds ctrl-testhook port-probes sanitize-test
+test-builds: ctrl-testhook port-probes sanitize-test \
+             $(if $(call have,$(ARM_CC)),$(BUILD)/arm/arm_kin_check) \
+             $(if $(call have,$(FUZZ_CC)),fuzz-build)
+
+ctrl-testhook: $(BUILD)/libctrl_testhook.so
+$(BUILD)/libctrl_testhook.so: fuzz/ctrl_testhook.c $(BUILD)/libfwcore.so
+	$(CC) -std=c11 $(CFLAGS) $(WARN) -fPIC -shared -Ifirmware/core/include -o $@ $< \
+	    -L$(BUILD) -l:libfwcore.so -Wl,-rpath,'$$ORIGIN'
+
+# The CAN link alone (no core, no codec, no main.c).
+LINK_SRCS := $(addprefix $(PORT_DIR)/,can_link.c can_socketcan.c can_udpmc.c pycan_msgpack.c netguard.c)
+LINK_HDRS := $(addprefix $(PORT_DIR)/,can_link.h pycan_msgpack.h netguard.h) \
+             firmware/core/include/fw/can_frame.h
+LINK_FLAGS := -std=c11 -D_GNU_SOURCE $(WARN) $(PORT_INC)
+
+port-probes: $(BUILD)/port_probe $(BUILD)/port_probe_asan $(BUILD)/libpycan_msgpack.so
+$(BUILD)/port_probe: tests/port/link_probe.c $(LINK_SRCS) $(LINK_HDRS)
+	@mkdir -p $(@D)
+	$(CC) $(LINK_FLAGS) $(CFLAGS) -o $@ $< $(LINK_SRCS)
+$(BUILD)/port_probe_asan: tests/port/link_probe.c $(LINK_SRCS) $(LINK_HDRS)
+	@mkdir -p $(@D)
+	$(CC) $(LINK_FLAGS) -O1 -g -fno-omit-frame-pointer $(SAN) -o $@ $< $(LINK_SRCS)
+$(BUILD)/libpycan_msgpack.so: $(PORT_DIR)/pycan_msgpack.c $(PORT_DIR)/pycan_msgpack.h \
+                              firmware/core/include/fw/can_frame.h
+	@mkdir -p $(@D)
+	$(CC) $(LINK_FLAGS) $(CFLAGS) -fPIC -shared -o $@ $<
+
+sanitize-test: $(BUILD)/csan/test_core_sanitized
+$(BUILD)/csan/test_core_sanitized: tests/csan/test_core_sanitized.c $(csan_LIB) $(GEN_HDRS)
+	@mkdir -p $(@D)
+	$(SAN_CC) $(CSAN_FLAGS) $(WARN) $(CORE_INC) -o $@ $< $(csan_LIB)
+
+# The kinematics for Cortex-M4 as a freestanding program for qemu-arm; the
+# test compares its output with build/libfwcore.so's, bit for bit.
+$(BUILD)/arm/arm_kin_check: tests/core/arm_kin_check.c firmware/core/src/fixed.c \
+                            firmware/core/src/kin.c $(wildcard firmware/core/include/fw/*.h)
+	@mkdir -p $(@D)
+	$(ARM_CC) -mcpu=cortex-m4 -mthumb -mfloat-abi=soft -std=c11 -O2 -ffreestanding -nostdlib \
+	    -static $(WARN) -Ifirmware/core/include -o $@ $< firmware/core/src/fixed.c \
+	    firmware/core/src/kin.c -lgcc
