@@ -153,3 +153,39 @@ def sample_reachable(rng, n, links, band=1e-3):
         p = v * u[:, None] + np.array([0, 0, l0])
         pts.append(p[singular_distance(p, links) >= band])
     return np.concatenate(pts)[:n]
+
+
+def elbow_z(q, links):
+    """Height of the elbow (joint 2's position): l0 + l1 sin q1."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    return links[0] + links[1] * np.sin(q[..., 1])
+
+
+def on_shell(p, links):
+    """p, or the nearest point of a shell where p lies outside it (the point
+    the firmware's IK reaches for a goal in its tolerance band)."""
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    l0, l1, l2 = links
+    c = np.array([0.0, 0.0, l0])
+    d = np.linalg.norm(p - c, axis=1, keepdims=True)
+    dc = np.clip(d, abs(l1 - l2), l1 + l2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(d > 0, c + (p - c) * (dc / d), p)
+    return out
+
+
+def workspace(p, links, q_min, q_max, floor, tol):
+    """The oracle of fw_kin_workspace (fw/kin.h's order) as reason codes:
+    0 ok, 1 outside the outer shell (+ tol), 2 inside the inner shell (- tol),
+    4 below the floor (the tip, or the elbow of every solution within the
+    limits), 3 no solution within the joint limits."""
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    l0, l1, l2 = links
+    d = np.linalg.norm(p - np.array([0.0, 0.0, l0]), axis=1)
+    q = ik(on_shell(p, links), links)                      # (n, 4, 3)
+    within = np.all((q >= np.asarray(q_min)) & (q <= np.asarray(q_max)), axis=2)
+    clears = elbow_z(q, links) >= floor
+    reason = np.where(np.any(within & clears, axis=1), 0, np.where(np.any(within, axis=1), 4, 3))
+    reason = np.where(p[:, 2] < floor, 4, reason)
+    reason = np.where(d < max(abs(l1 - l2) - tol, 0.0), 2, reason)
+    return np.where(d > l1 + l2 + tol, 1, reason)
