@@ -7,7 +7,9 @@
  * with, every watchdog on (encoder jump, following error, saturation, host
  * timeout, joint-limit margin > 0). Two input bytes vary it (make_cfg());
  * one bit switches the watchdogs off, to reach what they would otherwise
- * stop first, and every variant must pass fw_ctrl_cfg_check().
+ * stop first (unless FUZZ_CTRL_WATCHDOGS=on is in the environment: then
+ * every input runs with them on), and every variant must pass
+ * fw_ctrl_cfg_check().
  *
  * Input: the two configuration bytes, then a program of operations that drive
  * one fw_ctrl_t (see run_op()): raw frames of any id, flags and length
@@ -86,6 +88,8 @@ static uint32_t take_le(input_t *in, unsigned bytes)
 
 /* ---- configuration ------------------------------------------------------ */
 
+static bool g_watchdogs_always_on; /* FUZZ_CTRL_WATCHDOGS=on */
+
 static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
 {
     static const int32_t effort_q16[4] = {
@@ -120,7 +124,8 @@ static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
     if ((b1 & 0x20u) != 0u) {
         cfg->trace_divider = 0;
     }
-    if ((b1 & 0x40u) != 0u) { /* watchdogs off (the margin at its widest) */
+    if ((b1 & 0x40u) != 0u && !g_watchdogs_always_on) {
+        /* watchdogs off (the margin at its widest) */
         cfg->encoder_jump_rad_q28 = 0;
         cfg->following_error_ms = 0;
         cfg->saturation_ms = 0;
@@ -543,6 +548,19 @@ static void run_op(run_t *r, input_t *in)
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerInitialize(int *argc, char ***argv);
+
+int LLVMFuzzerInitialize(int *argc, char ***argv)
+{
+    (void)argc;
+    (void)argv;
+    const char *w = getenv("FUZZ_CTRL_WATCHDOGS");
+    g_watchdogs_always_on = w != NULL && strcmp(w, "on") == 0;
+    if (g_watchdogs_always_on) {
+        fprintf(stderr, "fuzz_ctrl: every watchdog on for every input\n");
+    }
+    return 0;
+}
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {

@@ -22,8 +22,11 @@ from can.interfaces.udp_multicast.utils import pack_message
 NODE = 1
 # fuzz_ctrl.c config byte 0: bit0 lockstep, bits1-4 node, bit5 gravity comp,
 # bit6 d on measurement, bit7 short timers; byte 1: bits0-1 effort (3000, 10,
-# 0.5, 3276 N*m), bit2 d filter, bits3-4 rate (1000, 10, 20000, 250 Hz), bit5 no trace
+# 0.5, 3276 N*m), bit2 d filter, bits3-4 rate (1000, 10, 20000, 250 Hz), bit5 no trace,
+# bit6 watchdogs off (the default has them all on), bit7 a floor at 0.5 m and no
+# shell tolerance
 LOCKSTEP, GRAV, DMEAS, SHORT = 0x01, 0x20, 0x40, 0x80
+NO_WATCHDOGS, HIGH_FLOOR = 0x40, 0x80
 # operations: well-formed frame of kind k (0x40 | k, then its payload),
 # encoder following the set point (0x90 | tick step, 3 offset bytes),
 # e-stop (0xA0), command (0xA0 | code, seq), ticks (0xC0 | n-1),
@@ -104,6 +107,28 @@ def ctrl_programs(db) -> dict[str, bytes]:
             .msg("CART_GOAL", **goal).run(10),
         "slow_rate_low_effort": p(SHORT, 0x08 | 0x02).encoder().command(1)
             .msg("JOINT_TARGET", JT_Q0=2.0, JT_Q1=-2.0, JT_Q2=2.0, JT_MODE=1, JT_SEQ=5).run(8),
+        # the shells' edge: on the outer shell, one resolution outside, beyond it
+        "outer_shell": p(LOCKSTEP | SHORT).encoder().command(1)
+            .msg("CART_GOAL", **{**goal, "GOAL_X": 1.2, "GOAL_Y": 0.0, "GOAL_Z": 2.6}).run(12)
+            .msg("CART_GOAL", **{**goal, "GOAL_X": 2.0001, "GOAL_Y": 0.0, "GOAL_Z": 1.0}).run(12)
+            .msg("CART_GOAL", **{**goal, "GOAL_X": 2.0003, "GOAL_Y": 0.0, "GOAL_Z": 1.0}),
+        # a floor the elbow meets, and a line along it
+        "floor_line": p(LOCKSTEP | SHORT, HIGH_FLOOR).encoder().command(1)
+            .msg("CART_GOAL", **{**goal, "GOAL_X": 1.5, "GOAL_Y": 0.0, "GOAL_Z": 0.7,
+                                 "GOAL_LINE": 1}).run(12)
+            .msg("CART_GOAL", **{**goal, "GOAL_X": 1.0, "GOAL_Y": 0.0, "GOAL_Z": 0.4}),
+        # the watchdogs off: a plant that does not follow runs into what they
+        # would have stopped first
+        "no_watchdogs_stuck": p(SHORT, NO_WATCHDOGS).encoder().command(1)
+            .msg("JOINT_TARGET", JT_Q0=2.5, JT_Q1=-2.5, JT_Q2=2.5, JT_MODE=1, JT_SEQ=6)
+            .encoder(q=(-3.0, 3.0, -3.0), tick=1).ticks(60)
+            .msg("JOINT_TARGET", JT_Q0=0.1, JT_Q1=0.1, JT_Q2=0.1, JT_MODE=2, JT_SEQ=7).ticks(60),
+        # the watchdogs on, the same abuse: a jump, a following error, a stream that stops
+        "watchdogs_trip": p(SHORT).encoder().command(1)
+            .msg("JOINT_TARGET", JT_Q0=2.5, JT_Q1=-2.5, JT_Q2=2.5, JT_MODE=1, JT_SEQ=6).ticks(40)
+            .command(3).command(1).encoder(q=(0.5, 0.6, -1.2), tick=2).command(3).command(1)
+            .msg("JOINT_TARGET", JT_Q0=0.1, JT_Q1=0.1, JT_Q2=0.1, JT_MODE=2, JT_SEQ=8)
+            .follow(5).ticks(60),
         "malformed": p(0).encoder()
             .raw(0x51, b"\x01")                       # COMMAND with DLC 1
             .raw(0x51, b"\x01\x00", flags=0x02)       # RTR
