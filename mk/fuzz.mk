@@ -8,8 +8,9 @@
 #                      from dbc/arm.dbc with cantools and python-can
 # fuzz_ctrl runs the core with the default configuration (configs/: every
 # watchdog on); its inputs' first bytes vary it, one bit switching the
-# watchdogs off (fuzz/fuzz_ctrl.c). The code under test is the core's fuzz
-# variant (mk/core.mk); only the harnesses add nothing but -Werror.
+# watchdogs off unless FUZZ_CTRL_WATCHDOGS=on is set (fuzz/fuzz_ctrl.c). The
+# code under test is the core's fuzz variant (mk/core.mk); the harnesses are
+# compiled with the same flags and warnings.
 FUZZ_SECONDS ?= 60
 FUZZ_DIR     := $(BUILD)/fuzz
 FUZZ_HARNESSES := ctrl pycan_msgpack

@@ -11,12 +11,15 @@ import sys
 from armhil import ROOT
 
 
-def run_demo(tmp_path, bus_channel, goals_text, *extra):
+def run_demo(tmp_path, bus_channel, goals_text, *extra, root=None):
+    """The demo on goals_text; root: another repository root (its configs/)."""
     interface, channel = bus_channel
     goals = tmp_path / "goals.csv"
     goals.write_text(goals_text)
     summary, rrd = tmp_path / "summary.json", tmp_path / "demo.rrd"
     env = dict(os.environ, ARMHIL_INTERFACE=interface, ARMHIL_CHANNEL=channel)
+    if root is not None:
+        env["ARMHIL_ROOT"] = str(root)
     r = subprocess.run([sys.executable, "-m", "armhil.stack", "demo", "--goals", str(goals),
                         "--summary", str(summary), "--rrd", str(rrd), *extra],
                        capture_output=True, text=True, env=env, timeout=300, cwd=ROOT)
@@ -122,3 +125,40 @@ def test_the_judge_applies_the_floor_to_the_elbow_as_the_firmware_does():
     sure = np.min(np.abs(1.0 + np.sin(q[:, :, 1]) - 0.5), axis=1) > 1e-3
     assert np.array_equal(judged[sure], (fw == fwcore.Reason.OK)[sure])
     assert np.sum(sure & (fw == fwcore.Reason.BELOW_FLOOR) & (goals[:, 2] >= 0.5)) > 50
+
+
+def test_demo_reaches_goals_on_the_inner_shell(tmp_path, bus_channel):
+    """An uneven arm (configs/robot.toml with l2 = 0.5 m, the joint limits
+    just beyond pi so that the arm may fold): goals on its inner shell, 0.5 m
+    about the shoulder, at several azimuths and elevations, are reached by
+    firmware and plant alike, and the judge expects them reached."""
+    import math
+    import shutil
+    import tomllib
+
+    root = tmp_path / "root"
+    shutil.copytree(ROOT / "configs", root / "configs")
+    (root / "build").symlink_to(ROOT / "build")
+    robot = (root / "configs" / "robot.toml").read_text()
+    cfg = tomllib.loads(robot)
+    g = cfg["geometry"]
+    for key, new in (("links_m", [1.0, 1.0, 0.5]), ("joint_min_rad", [-3.1416] * 3),
+                     ("joint_max_rad", [3.1416] * 3)):
+        old = "[" + ", ".join(repr(float(v)) for v in g[key]) + "]"
+        assert old in robot, (key, old)
+        robot = robot.replace(old, repr(new), 1)
+    (root / "configs" / "robot.toml").write_text(robot)
+    goals = []
+    for az, el in ((0, 0), (120, 30), (-100, -20), (45, 60)):
+        a, e = math.radians(az), math.radians(el)
+        goals.append((round(0.5 * math.cos(e) * math.cos(a), 4), round(0.5 * math.cos(e) * math.sin(a), 4),
+                      round(1.0 + 0.5 * math.sin(e), 4)))
+    # beyond this arm's outer shell (1.5 m), within the coursework arm's: it
+    # shows the demo ran on the uneven arm
+    text = "".join(f"{x},{y},{z}\n" for x, y, z in goals) + "0,1.6,1\n"
+    r, summary, _ = run_demo(tmp_path, bus_channel, text, root=root)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = json.loads(summary.read_text())["goals"]
+    assert [row["status"] for row in rows] == ["reached"] * len(goals) + ["rejected"], rows
+    assert all(row["error_mm"] <= 2.0 for row in rows[:-1]), rows      # the plant's truth
+    assert rows[-1]["reason"] == "outside_outer_shell"
