@@ -100,16 +100,15 @@ def config_values(rows: Iterable[Mapping[str, Any]], gains: Mapping[str, Any],
                   configs: Mapping[str, Mapping[str, Any]] | None = None,
                   overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """{option name: value} for every row whose value configs/ (or the
-    preset, or overrides by option name) gives; rows without one are left
-    out (the firmware's default then applies)."""
+    preset, or overrides by option name; None overrides nothing) gives; rows
+    without one are left out (the firmware's default then applies)."""
     configs = default_configs() if configs is None else configs
-    overrides = dict(overrides or {})
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     out: dict[str, Any] = {}
     for row in rows:
         name = row["name"]
         if name in overrides:
-            if overrides[name] is not None:
-                out[name] = overrides[name]
+            out[name] = overrides[name]
             continue
         for source in row.get("source", []):
             v = resolve(source, configs, gains)
