@@ -188,18 +188,20 @@ COUNTER_NAMES = {"FC_RX": "frames_rx", "FC_REJECTED": "frames_rejected",
                  "FC_BAD_FORMAT": "bad_format", "FC_BAD_VALUE": "bad_value",
                  "FC_WRONG_STATE": "wrong_state", "FC_BAD_SEQUENCE": "bad_sequence",
                  "FC_ENCODER_LOST": "encoder_lost", "FC_DEADLINE_MISSES": "deadline_misses",
-                 "FC_FAULTS": "faults"}
+                 "FC_FAULTS": "faults", "FC_OUTBOX_OVERFLOW": "outbox_overflow",
+                 "FC_SEND_ERRORS": "send_errors"}
 
 
 def read_counters(bus: can.BusABC, node: int, timeout_s: float = ANSWER_TIMEOUT_S) -> dict | None:
-    """All four FW_COUNTERS pages (one comes with each heartbeat), merged."""
+    """All FW_COUNTERS pages (one comes with each heartbeat), merged."""
+    n_pages = int(db().get_message_by_name("FW_COUNTERS").get_signal_by_name("FC_PAGE").maximum) + 1
     pages: dict[int, dict] = {}
     for name, sig in frames(bus, node, timeout_s):
         if name == "FW_COUNTERS":
             pages[int(sig["FC_PAGE"])] = sig
-            if len(pages) == 4:
+            if len(pages) == n_pages:
                 break
-    if len(pages) < 4:
+    if len(pages) < n_pages:
         return None
     out = {}
     for page in pages.values():
@@ -280,9 +282,7 @@ def send_estop(bus: can.BusABC, node: int, timeout_s: float = ANSWER_TIMEOUT_S) 
     raise no_answer("estop", node, timeout_s)
 
 
-def param_range(name: str) -> tuple[float, float]:
-    """(min, max) the firmware accepts for a parameter, from the firmware
-    core's own parameter table (build/libfwcore.so): one place for every limit."""
+def _param_row(name: str):
     from . import fwcore
 
     limits = fwcore.param_limits()
@@ -291,14 +291,23 @@ def param_range(name: str) -> tuple[float, float]:
     return limits[name]
 
 
+def param_range(name: str) -> tuple[float, float]:
+    """(min, max) the firmware accepts for a parameter, from the firmware
+    core's own parameter table (build/libfwcore.so): one place for every limit."""
+    row = _param_row(name)
+    return row.min, row.max
+
+
 def param_value_q16(name: str, value: float) -> int:
     """A parameter value as the wire's unsigned Q16, refusing what the
-    firmware would refuse (exit code 2, nothing sent)."""
+    firmware would refuse (exit code 2, nothing sent): its range from the
+    firmware core's own parameter table (armhil.fwcore.param_limits)."""
     if not math.isfinite(value):
         raise ArmhilError(f"{name} must be a finite number, got {value}")
     lo, hi = param_range(name)
     if not lo <= value <= hi:
-        raise ArmhilError(f"{name} must be within {lo:g}..{hi:g}, got {value:g}")
+        unit = _param_row(name).unit
+        raise ArmhilError(f"{name} must be within {lo:g}..{hi:g}{' ' + unit if unit else ''}, got {value:g}")
     return round(value * 65536)
 
 

@@ -11,12 +11,15 @@ import sys
 from armhil import ROOT
 
 
-def run_demo(tmp_path, bus_channel, goals_text, *extra):
+def run_demo(tmp_path, bus_channel, goals_text, *extra, root=None):
+    """The demo on goals_text; root: another repository root (its configs/)."""
     interface, channel = bus_channel
     goals = tmp_path / "goals.csv"
     goals.write_text(goals_text)
     summary, rrd = tmp_path / "summary.json", tmp_path / "demo.rrd"
     env = dict(os.environ, ARMHIL_INTERFACE=interface, ARMHIL_CHANNEL=channel)
+    if root is not None:
+        env["ARMHIL_ROOT"] = str(root)
     r = subprocess.run([sys.executable, "-m", "armhil.stack", "demo", "--goals", str(goals),
                         "--summary", str(summary), "--rrd", str(rrd), *extra],
                        capture_output=True, text=True, env=env, timeout=300, cwd=ROOT)
@@ -56,3 +59,106 @@ def test_demo_rejects_a_malformed_goals_file(tmp_path, bus_channel):
     assert r.returncode == 2
     assert "goals.csv:1: expected three finite numbers" in r.stderr
     assert not summary.exists()
+
+
+def test_demo_reaches_goals_on_the_outer_shell(tmp_path, bus_channel):
+    """Goals on the outer shell (the arm stretched out) are reached, and the
+    demo's judge expects them reached: the same tolerance on the same side as
+    the firmware (the goal's wire resolution, outside the shell). A goal just
+    beyond it and one below the floor (z = 0) are rejected, as expected."""
+    goals = "0,-2,1\n1.2,0,2.6\n-1.414,0.0247,2.4142\n2.0003,0,1\n1.2,0.5,-0.05\n"
+    r, summary, _ = run_demo(tmp_path, bus_channel, goals)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = json.loads(summary.read_text())["goals"]
+    assert [g["status"] for g in rows] == ["reached"] * 3 + ["rejected"] * 2, rows
+    for g in rows[:3]:
+        assert g["error_mm"] <= 2.0, g                     # within the reach tolerance
+    assert [g["reason"] for g in rows[3:]] == ["outside_outer_shell", "below_floor"]
+
+
+def test_the_judge_agrees_with_the_firmware_core_at_the_edges():
+    """The judge (numpy, independent) and the firmware core (fwcore, as `armctl
+    kin ws` asks it) agree on goals at the shells' edge and at the floor."""
+    import numpy as np
+
+    from armhil import fwcore
+    from armhil.geometry import expected_reachable
+    from armproto import config
+
+    robot_cfg = config.robot()
+    robot = fwcore.Robot.from_config(robot_cfg["geometry"])
+    res = fwcore.wire_goal_resolution_m()
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=(400, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    c = np.array([0.0, 0.0, robot.links_m[0]])
+    goals = [(0.0, -2.0, 1.0), (1.2, 0.0, 2.6)]
+    for k in (-3.0, -0.5, 0.0, 0.6, 3.0):                # resolutions off the outer shell
+        goals += [tuple(c + v * (2.0 + k * res)) for v in u]
+    disagree = [g for g in goals
+                if expected_reachable(robot_cfg, g) != (fwcore.workspace(np.round(np.array(g) / res) * res,
+                                                                         robot) == fwcore.Reason.OK)]
+    assert not disagree, disagree[:5]
+    assert expected_reachable(robot_cfg, (0.0, -2.0, 1.0))
+    assert expected_reachable(robot_cfg, (1.2, 0.0, 2.6))
+    assert not expected_reachable(robot_cfg, (1.2, 0.5, -0.05))
+
+
+def test_the_judge_applies_the_floor_to_the_elbow_as_the_firmware_does():
+    """An arm whose limits leave only the elbow-down solution (x > 0), with a
+    floor the elbow can cross: the judge and the firmware core agree."""
+    import numpy as np
+
+    from armhil import fwcore
+    from armhil.geometry import expected_reachable
+
+    geometry = {"links_m": [1.0, 1.0, 1.0], "joint_min_rad": [-1.5, -3.1415, 0.0],
+                "joint_max_rad": [1.5, 3.1415, 3.1415], "floor_z_m": 0.5}
+    robot = fwcore.Robot.from_config(geometry)
+    res = fwcore.wire_goal_resolution_m()
+    rng = np.random.default_rng(5)
+    goals = np.round(rng.uniform([0.05, -1.5, 0.5], [2.0, 1.5, 2.5], (3000, 3)) / res) * res
+    judged = np.array([expected_reachable({"geometry": geometry}, g) for g in goals])
+    fw = fwcore.workspace_batch(goals, robot)
+    # away from the edges, where rounding may decide (the elbow 1 mm from the floor)
+    q = fwcore.ik_batch(goals, robot)[1]
+    sure = np.min(np.abs(1.0 + np.sin(q[:, :, 1]) - 0.5), axis=1) > 1e-3
+    assert np.array_equal(judged[sure], (fw == fwcore.Reason.OK)[sure])
+    assert np.sum(sure & (fw == fwcore.Reason.BELOW_FLOOR) & (goals[:, 2] >= 0.5)) > 50
+
+
+def test_demo_reaches_goals_on_the_inner_shell(tmp_path, bus_channel):
+    """An uneven arm (configs/robot.toml with l2 = 0.5 m, the joint limits
+    just beyond pi so that the arm may fold): goals on its inner shell, 0.5 m
+    about the shoulder, at several azimuths and elevations, are reached by
+    firmware and plant alike, and the judge expects them reached."""
+    import math
+    import shutil
+    import tomllib
+
+    root = tmp_path / "root"
+    shutil.copytree(ROOT / "configs", root / "configs")
+    (root / "build").symlink_to(ROOT / "build")
+    robot = (root / "configs" / "robot.toml").read_text()
+    cfg = tomllib.loads(robot)
+    g = cfg["geometry"]
+    for key, new in (("links_m", [1.0, 1.0, 0.5]), ("joint_min_rad", [-3.1416] * 3),
+                     ("joint_max_rad", [3.1416] * 3)):
+        old = "[" + ", ".join(repr(float(v)) for v in g[key]) + "]"
+        assert old in robot, (key, old)
+        robot = robot.replace(old, repr(new), 1)
+    (root / "configs" / "robot.toml").write_text(robot)
+    goals = []
+    for az, el in ((0, 0), (120, 30), (-100, -20), (45, 60)):
+        a, e = math.radians(az), math.radians(el)
+        goals.append((round(0.5 * math.cos(e) * math.cos(a), 4), round(0.5 * math.cos(e) * math.sin(a), 4),
+                      round(1.0 + 0.5 * math.sin(e), 4)))
+    # beyond this arm's outer shell (1.5 m), within the coursework arm's: it
+    # shows the demo ran on the uneven arm
+    text = "".join(f"{x},{y},{z}\n" for x, y, z in goals) + "0,1.6,1\n"
+    r, summary, _ = run_demo(tmp_path, bus_channel, text, root=root)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = json.loads(summary.read_text())["goals"]
+    assert [row["status"] for row in rows] == ["reached"] * len(goals) + ["rejected"], rows
+    assert all(row["error_mm"] <= 2.0 for row in rows[:-1]), rows      # the plant's truth
+    assert rows[-1]["reason"] == "outside_outer_shell"

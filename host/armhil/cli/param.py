@@ -49,7 +49,7 @@ def add_subparser(subparsers):
 def _joints(name: str, joint: int | None) -> list[int]:
     from .. import fwcore
 
-    if not fwcore.param_info()[name]["per_joint"]:
+    if not fwcore.param_limits()[name].per_joint:
         if joint not in (None, 0):
             raise ArmhilError(f"{name} is one value for the whole arm: leave out --joint")
         return [0]
@@ -60,15 +60,16 @@ def _do_param(args) -> int:
     from .. import fwcore
     from ..client import get_param, param_value_q16, set_param
 
-    info = fwcore.param_info()
+    info = fwcore.param_limits()
     if args.param_cmd == "list":
         if args.json:
-            print(json.dumps(info))
+            print(json.dumps({n: {"unit": i.unit, "per_joint": i.per_joint, "min": i.min,
+                                  "max": i.max, "note": i.note} for n, i in info.items()}))
             return 0
-        print(f"{'name':<18} {'per joint':<9} {'range':<22} unit")
+        print(f"{'name':<18} {'per joint':<9} {'range':<16} {'unit':<12} also")
         for name, i in info.items():
-            print(f"{name:<18} {'yes' if i['per_joint'] else 'no':<9} "
-                  f"{i['min']:g}..{i['max']:g}".ljust(51) + f" {i['unit']}")
+            print(f"{name:<18} {'yes' if i.per_joint else 'no':<9} {f'{i.min:g}..{i.max:g}':<16} "
+                  f"{i.unit:<12} {i.note}".rstrip())
         return 0
     node = resolve_node(args)
     joints = _joints(args.name, args.joint)
@@ -87,12 +88,12 @@ def _do_param(args) -> int:
                 if r["result"] != "ok":
                     raise RejectedError(f"reading {args.name} (joint {j}) refused: {r['result']}")
             out[j] = r["value"]
-    unit = info[args.name]["unit"]
+    unit = info[args.name].unit
     if args.json:
         print(json.dumps({"name": args.name, "unit": unit,
                           "values": {str(j): v for j, v in out.items()}}))
     else:
         for j, v in out.items():
-            where = f"joint {j} " if info[args.name]["per_joint"] else ""
+            where = f"joint {j} " if info[args.name].per_joint else ""
             print(f"{where}{args.name} = {v:g} {unit}")
     return 0

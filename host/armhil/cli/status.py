@@ -56,6 +56,9 @@ def _do_status(args) -> int:
               f"repeated/stale/out of order {s['bad_sequence']}")
     print(f"  encoder frames lost {s['encoder_lost']}, deadline misses {s['deadline_misses']}"
           + (f", faults raised {s['faults']}" if counters else ""))
+    if counters:
+        print(f"  frames not sent: outbox full {s['outbox_overflow']}, "
+              f"send errors {s['send_errors']}")
     if plant:
         print(f"  plant: {plant['mode']}, real-time factor {plant['rtf']:.3f}, late ticks "
               f"{plant['late']}, slips {plant['slips']}, oldest torque {plant['torque_age_max']} "
