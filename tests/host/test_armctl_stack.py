@@ -104,7 +104,7 @@ def test_gains_get_set_and_every_preset(stack):
 
 def test_param_get_set(stack):
     p = run_json(stack, "param", "get", "gravity_comp")
-    assert p["values"] == {"0": 1.0} and p["unit"] == "0/1"
+    assert p["values"] == {"0": 1.0} and p["unit"] == ""          # a flag: 0 or 1
     p = run_json(stack, "param", "set", "effort_limit", "1500", "--joint", "2")
     assert p["values"] == {"2": 1500.0}
     p = run_json(stack, "param", "get", "effort_limit")

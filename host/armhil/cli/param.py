@@ -66,9 +66,9 @@ def _do_param(args) -> int:
             print(json.dumps({n: {"unit": i.unit, "per_joint": i.per_joint, "min": i.min,
                                   "max": i.max, "note": i.note} for n, i in info.items()}))
             return 0
-        print(f"{'name':<18} {'per joint':<9} {'range':<16} {'unit':<12} also")
+        print(f"{'name':<18} {'per joint':<9} {'range':<18} {'unit':<12} also")
         for name, i in info.items():
-            print(f"{name:<18} {'yes' if i.per_joint else 'no':<9} {f'{i.min:g}..{i.max:g}':<16} "
+            print(f"{name:<18} {'yes' if i.per_joint else 'no':<9} {f'{i.min:.4g}..{i.max:.4g}':<18} "
                   f"{i.unit:<12} {i.note}".rstrip())
         return 0
     node = resolve_node(args)
