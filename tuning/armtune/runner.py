@@ -50,10 +50,12 @@ def _worker_init() -> None:
 
 
 def _pool_trial(spec: dict) -> dict:
-    from .trial import run_trial
+    from .trial import TrialError, run_trial
 
     try:
         return run_trial(spec)
+    except TrialError as e:
+        return failed_result(spec, str(e), "spec")
     except ArmhilError as e:
         return failed_result(spec, str(e))
     except Exception as e:     # a crash is a failed trial with its reason

@@ -667,6 +667,9 @@ def run_trial(spec: dict, *, bus_address: tuple[str, int] | None = None,
         "label": spec.get("label"),
         "status": "failed" if failure else "ok",
         "reason": failure,
+        # "trial": the gains/firmware failed it (a fault, a refusal); "infrastructure":
+        # the machine did (a timeout, a crash): a search must not score the latter
+        "failure_kind": None if not failure else "infrastructure" if abort.get("reason") else "trial",
         "gains": {k: [driver.active_gains.get(k, {}).get(j) for j in range(3)] for k in GAIN_NAMES},
         "moves": driver.moves,
         "frames_foreign": driver.frames_foreign,
@@ -708,9 +711,11 @@ def run_isolated(spec: dict) -> dict:
     return json.loads(r.stdout)
 
 
-def failed_result(spec: dict, reason: str) -> dict:
-    """The result of a trial that could not run at all: every move failed."""
+def failed_result(spec: dict, reason: str, kind: str = "infrastructure") -> dict:
+    """The result of a trial that could not run at all: every move failed.
+    kind: "infrastructure" (a crash, a timeout) or "spec" (bad input)."""
     return {"label": spec.get("label"), "status": "failed", "reason": reason,
+            "failure_kind": kind,
             "gains": {k: [None] * 3 for k in GAIN_NAMES},
             "moves": [{**{k: mv[k] for k in mv if k != "goals"}, "status": "failed",
                        "reason": "not run: " + reason} for mv in spec.get("moves", [])],
@@ -729,6 +734,8 @@ def main() -> int:
     try:
         netns.enter()
         result = run_trial(spec)
+    except TrialError as e:
+        result = failed_result(spec, str(e), "spec")
     except ArmhilError as e:
         result = failed_result(spec, str(e))
     except Exception as e:   # a crash is a failed trial with its reason, never a lost one

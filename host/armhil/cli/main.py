@@ -14,7 +14,7 @@ from .. import __version__
 from .common import Parser, join_stack_namespace
 
 SUBCOMMANDS = ("goal", "status", "monitor", "state", "gains", "param", "step", "kin", "busload",
-               "trace", "log", "replay", "verify")
+               "trace", "log", "replay", "verify", "tune", "sweep")
 
 EPILOG = """examples:
   armctl goal 1.2 0.5 1.4 --wait      move the tip there and report the error

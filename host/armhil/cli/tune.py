@@ -1,0 +1,67 @@
+"""armctl tune: find PID gains automatically, on lockstep trials of the real
+firmware and plant, each on a private bus of its own (no namespace prefix
+needed: tune sets up its isolated buses itself).
+
+Gains are set over CAN (PARAM_SET, read back), each joint is stepped through
+the firmware, and the steps are scored by armctl step's metrics (rise 10-90 %,
+overshoot, settling 2 %, steady-state error) against --spec, with penalties
+for saturation, faults and torque chatter; optuna searches, starting from a
+step-response identification of each joint's inertia. Deterministic: the
+same --seed (and --batch) give the same gains. Writes a gains preset, a ROS
+controller_settings.yaml and a report with the tuned gains next to the
+seed's table for that payload (Table 3 or 8), measured on the same moves.
+
+This module only parses: the work is in the armtune package (imported when
+the command runs), the one layer allowed to use both the host and the plant."""
+
+from __future__ import annotations
+
+from .common import finite_float
+
+DEFAULT_SPEC = "overshoot<=5%,settling<=0.5s,sse<=0.5mrad"
+
+
+def add_subparser(subparsers):
+    p = subparsers.add_parser(
+        "tune", help="tune PID gains automatically (optuna on lockstep trials)", description=__doc__,
+        epilog="examples:\n"
+               "  armctl tune --joint all --payload 30 --trials 60 --seed 1 \\\n"
+               "      --out configs/gains/tuned-30kg.toml --report build/tune-30kg.json\n"
+               "  armctl tune --joint 2 --start p=50,i=0,d=0 --trials 12 --spec 'overshoot<=20%,settling<=1.5s'\n\n"
+               "REPORT.json: {\"joints\": [{\"joint\": 0, \"tuned\": {\"p\", \"i\", \"d\", \"i_clamp\", \"rise_s\",\n"
+               "  \"overshoot_pct\", \"settling_s\", \"sse_mrad\"}, \"seed\": {same keys}}, ...], ...}; a metric that\n"
+               "  never happened in the window is null. Metrics are those of the gc setting tuned first.\n"
+               "exit codes: 0 tuned (and the spec met), 1 tuned but the spec not met, 2 bad input")
+    p.add_argument("--joint", default="all", help="0, 1, 2 or all (default all)")
+    p.add_argument("--payload", type=finite_float, default=None, metavar="KG",
+                   help="end-effector mass, kg (default configs/robot.toml ee_mass_kg)")
+    p.add_argument("--spec", default=DEFAULT_SPEC,
+                   help=f"bounds on the step metrics (default {DEFAULT_SPEC!r}; also rise<=S)")
+    p.add_argument("--trials", type=int, default=40, metavar="N", help="trials per joint (default 40)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="the search's seed (default 0)")
+    p.add_argument("--start", default=None, metavar="p=P,i=I,d=D",
+                   help="gains to start from (measured and reported; the search starts at the "
+                        "identification's pole placement)")
+    p.add_argument("--base", default=None, metavar="PRESET",
+                   help="gains of the joints not (yet) tuned (default the seed's table for the payload)")
+    p.add_argument("--gc", choices=("on", "off", "both"), default="both",
+                   help="score steps with gravity compensation on, off or both (default both)")
+    p.add_argument("--amplitude", type=finite_float, default=0.2, metavar="RAD", help="step size (0.2)")
+    p.add_argument("--window", type=finite_float, default=3.0, metavar="S",
+                   help="simulated seconds measured after each step (3)")
+    p.add_argument("--batch", type=int, default=4, metavar="N",
+                   help="trials asked of optuna at once, run in parallel (4; part of the determinism)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local pool size (default: as many as cores)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS|local", help="run the trials as Ray tasks")
+    p.add_argument("--out", default=None, metavar="PRESET.toml", help="write the tuned preset here")
+    p.add_argument("--ros", default=None, metavar="FILE.yaml",
+                   help="write a ROS controller_settings.yaml here (default: beside --out)")
+    p.add_argument("--report", default=None, metavar="REPORT.json", help="write the report here")
+    p.set_defaults(func=_do_tune)
+
+
+def _do_tune(args) -> int:
+    from armtune.cli import do_tune
+
+    return do_tune(args)
