@@ -80,14 +80,15 @@ def spec_text(spec: dict[str, float]) -> str:
 
 def violations(m: dict, spec: dict[str, float]) -> dict[str, float]:
     """Relative excess over each bound (0 where met); a metric that never
-    happened (None) violates its bound by 1 + its share of the window."""
+    happened (None) violates its bound more than one at the window's end."""
     out = {}
     for key, bound in spec.items():
         if key == SEED:
             continue
         v = m.get(key)
-        if v is None:
-            out[key] = 1.0 + 1.0
+        if v is None:       # as if it happened at the window's end, and worse
+            window = float(m.get("window_s", 3.0))
+            out[key] = 1.0 + (max(0.0, (window - bound) / bound) if bound > 0 else 1.0)
         else:
             out[key] = max(0.0, (v - bound) / bound) if bound > 0 else (1.0 if v > 0 else 0.0)
     return out
