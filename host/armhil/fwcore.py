@@ -435,7 +435,8 @@ def param_info() -> dict[str, dict]:
             ("d", "N*m*s/rad", True, 0.0, 30000.0), ("i_clamp", "N*m", True, 0.0, 3000.0),
             ("effort_limit", "N*m", True, 0.0, 3000.0), ("d_filter_hz", "Hz", True, 0.0, 500.0),
             ("d_on_measurement", "0/1", True, 0.0, 1.0), ("gravity_comp", "0/1", False, 0.0, 1.0),
-            ("payload_kg", "kg", False, 0.0, 200.0), ("max_speed", "rad/s", False, 0.01, 20.0)]
+            ("payload_kg", "kg", False, 0.0, 200.0), ("max_speed", "rad/s", False, 0.01, 20.0),
+            ("feedforward", "0/1", False, 0.0, 1.0)]
     return {n: {"unit": u, "per_joint": pj, "min": lo, "max": hi} for n, u, pj, lo, hi in rows}
 
 

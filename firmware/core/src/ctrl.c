@@ -303,9 +303,32 @@ static bool next_set_point(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c)
     return moving;
 }
 
+/* Feed-forward of the trajectory under way (fw/ff.h): the quintic's own
+ * derivatives for joint moves, backward differences for Cartesian lines;
+ * nothing for steps, streams and holds. */
+static void add_feedforward(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, bool moving, bool line,
+                            int32_t ff[3])
+{
+    if (!moving) {
+        fw_ff_diff_reset(&c->ff_diff);
+        return;
+    }
+    int32_t qd[3], qdd[3], tau[3];
+    if (line) {
+        fw_ff_reference_diff(&c->ff_diff, c->q_sp_rad_q28, cfg->rate_hz, qd, qdd);
+    } else {
+        fw_ff_reference_traj(&c->traj, cfg->rate_hz, qd, qdd);
+    }
+    fw_ff_torque(&c->prm.grav, &c->prm.ff, &cfg->kin, c->q_sp_rad_q28, qd, qdd, tau);
+    for (int j = 0; j < 3; j++) {
+        ff[j] = fw_add_sat_i32(ff[j], tau[j]);
+    }
+}
+
 static void step(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
 {
     bool moving = false;
+    const bool line = c->line;
     if (c->state == FW_STATE_ENABLED) {
         moving = next_set_point(cfg, c);
         check_limits(cfg, c, out);
@@ -314,6 +337,9 @@ static void step(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
         int32_t ff[3] = {0, 0, 0};
         if (c->prm.grav_comp) {
             fw_grav_torque(&c->prm.grav, &cfg->kin, c->q_sp_rad_q28, ff);
+        }
+        if (c->prm.feedforward) {
+            add_feedforward(cfg, c, moving, line, ff);
         }
         for (int j = 0; j < 3; j++) {
             c->tau_nm_q16[j] = fw_pid_step(&c->prm.pid[j], &c->pid[j], c->q_sp_rad_q28[j],
@@ -637,6 +663,7 @@ fw_param_result_t fw_ctrl_get_param(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *c
     case FW_PARAM_GRAVITY_COMP: *value_q16 = p->grav_comp ? 65536u : 0u; break;
     case FW_PARAM_PAYLOAD_KG: *value_q16 = (uint32_t)p->grav.m_ee_kg_q16; break;
     case FW_PARAM_MAX_SPEED: *value_q16 = (uint32_t)p->max_speed_rad_s_q16; break;
+    case FW_PARAM_FEEDFORWARD: *value_q16 = p->feedforward ? 65536u : 0u; break;
     default: return FW_PARAM_UNKNOWN;
     }
     return FW_PARAM_OK;
@@ -705,6 +732,13 @@ fw_param_result_t fw_ctrl_set_param(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, uint
                 r = FW_PARAM_OUT_OF_RANGE;
             } else {
                 p->grav_comp = v != 0u;
+            }
+            break;
+        case FW_PARAM_FEEDFORWARD:
+            if (!flag_ok) {
+                r = FW_PARAM_OUT_OF_RANGE;
+            } else {
+                p->feedforward = v != 0u;
             }
             break;
         case FW_PARAM_PAYLOAD_KG:

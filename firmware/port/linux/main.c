@@ -140,6 +140,8 @@ static void usage(FILE *to)
           "  --casing-mass M         joint casing mass, kg (0.001)\n"
           "  --payload M             end-effector mass, kg (0.01)\n"
           "  --gravity-comp          gravity feed-forward on at start\n"
+          "  --feedforward           velocity/acceleration feed-forward of moves on at start\n"
+          "  --inertias I0,I1,I2     link inertias about their centres, kg*m^2 (1 each)\n"
           "  --max-speed V           joint speed for automatic move times, rad/s (1.5)\n"
           "  --min-move-time S       shortest move, s (0.5)\n"
           "  --max-accel A           joint acceleration of moves, rad/s^2, 0 none (5)\n"
@@ -170,14 +172,15 @@ int main(int argc, char **argv)
     double floor_z = -10, max_speed = 1.5, min_move = 0.5, reach_tol = 0.002, goal_timeout = 10;
     double rate = 1000, node = 1, settle = 50, trace_div = 2, status_hz = 10, enc_timeout_ms = 20;
     double d_filter_hz = 0, masses[3] = {0.5, 0.5, 0.5}, casing = 0.001, payload = 0.01;
-    bool lockstep = false, d_on_meas = false, grav_comp = false;
+    bool lockstep = false, d_on_meas = false, grav_comp = false, feedforward = false;
+    double inertias[3] = {1, 1, 1};
     double enc_jump = 0.05, enc_stale = 3, fe = 0.3, fe_ms = 100, jl_margin = 0.05, sat_ms = 1000,
            host_to_ms = 100;
 
     enum { O_CAN = 256, O_ALLOW, O_NODE, O_LOCK, O_RATE, O_LINKS, O_JMIN, O_JMAX, O_FLOOR,
            O_GAINS, O_EFFORT, O_SPEED, O_MINMOVE, O_TOL, O_SETTLE, O_GTO, O_TRACE, O_STATUS,
            O_ENCTO, O_QUIET, O_HELP, O_DFILT, O_DMEAS, O_MASSES, O_CASING, O_PAYLOAD, O_GRAV,
-           O_EJUMP, O_ESTALE, O_FE, O_FEMS, O_JLM, O_SATMS, O_HOSTTO, O_ACCEL };
+           O_EJUMP, O_ESTALE, O_FE, O_FEMS, O_JLM, O_SATMS, O_HOSTTO, O_ACCEL, O_FF, O_INERTIAS };
     static const struct option opts[] = {
         {"can", required_argument, 0, O_CAN}, {"allow-real-network", no_argument, 0, O_ALLOW},
         {"node", required_argument, 0, O_NODE}, {"lockstep", no_argument, 0, O_LOCK},
@@ -196,6 +199,7 @@ int main(int argc, char **argv)
         {"masses", required_argument, 0, O_MASSES}, {"casing-mass", required_argument, 0, O_CASING},
         {"payload", required_argument, 0, O_PAYLOAD}, {"gravity-comp", no_argument, 0, O_GRAV},
         {"max-accel", required_argument, 0, O_ACCEL},
+        {"feedforward", no_argument, 0, O_FF}, {"inertias", required_argument, 0, O_INERTIAS},
         {"encoder-jump", required_argument, 0, O_EJUMP},
         {"encoder-stale", required_argument, 0, O_ESTALE},
         {"following-error", required_argument, 0, O_FE},
@@ -246,6 +250,8 @@ int main(int argc, char **argv)
         case O_PAYLOAD: payload = parse_num(optarg, "--payload"); break;
         case O_GRAV: grav_comp = true; break;
         case O_ACCEL: max_accel = parse_num(optarg, "--max-accel"); break;
+        case O_FF: feedforward = true; break;
+        case O_INERTIAS: parse_list(optarg, inertias, 3, "--inertias"); break;
         case O_EJUMP: enc_jump = parse_num(optarg, "--encoder-jump"); break;
         case O_ESTALE: enc_stale = parse_num(optarg, "--encoder-stale"); break;
         case O_FE: fe = parse_num(optarg, "--following-error"); break;
@@ -278,6 +284,9 @@ int main(int argc, char **argv)
         if (masses[j] < 0 || masses[j] > 100) {
             die("%s", "--masses must be 0..100 kg");
         }
+        if (inertias[j] < 0 || inertias[j] > 1000) {
+            die("%s", "--inertias must be 0..1000 kg*m^2");
+        }
         if (links[j] < 0 || links[j] > 10 || effort[j] <= 0 || effort[j] > 3276 ||
             jmin[j] > jmax[j] || jmin[j] < -M_PI - 1e-3 || jmax[j] > M_PI + 1e-3) {
             die("%s", "links must be 0..10 m, effort 0..3276 N*m, limits within [-pi, pi]");
@@ -300,11 +309,13 @@ int main(int argc, char **argv)
         cfg.params.d_filter_hz[j] = (uint32_t)d_filter_hz;
         cfg.effort_max_nm_q16[j] = pid->effort_nm_q16;
         cfg.params.grav.m_link_kg_q16[j] = to_q(masses[j], 16, "--masses");
+        cfg.params.ff.i_link_kgm2_q16[j] = to_q(inertias[j], 16, "--inertias");
     }
     cfg.params.grav.g_m_s2_q16 = to_q(9.81, 16, "g");
     cfg.params.grav.m_casing_kg_q16 = to_q(casing, 16, "--casing-mass");
     cfg.params.grav.m_ee_kg_q16 = to_q(payload, 16, "--payload");
     cfg.params.grav_comp = grav_comp;
+    cfg.params.feedforward = feedforward;
     cfg.kin.z_min_m_q24 = to_q(floor_z < -127 ? -127 : floor_z, 24, "--floor");
     cfg.rate_hz = to_count(rate, "--rate");
     cfg.node_id = (uint8_t)node;

@@ -21,8 +21,9 @@
  * Outside ENABLED the torque is zero and the brake is requested.
  *
  * The boot configuration (fw_ctrl_cfg_t) is const; the parameters a host may
- * tune over CAN (gains, filter, gravity compensation, payload, speed) are a
- * copy inside the state (fw_ctrl_params_t), changed only between two steps.
+ * tune over CAN (gains, filter, gravity compensation, feed-forward, payload,
+ * speed) are a copy inside the state (fw_ctrl_params_t), changed only
+ * between two steps.
  *
  * Counters only grow (they wrap on the wire). Not thread-safe: one caller.
  */
@@ -33,6 +34,7 @@
 #include <stdint.h>
 
 #include "fw/can_frame.h"
+#include "fw/ff.h"
 #include "fw/grav.h"
 #include "fw/kin.h"
 #include "fw/pid.h"
@@ -76,7 +78,8 @@ typedef enum {
     FW_PARAM_P = 0, FW_PARAM_I = 1, FW_PARAM_D = 2, FW_PARAM_I_CLAMP = 3,
     FW_PARAM_EFFORT_LIMIT = 4, FW_PARAM_D_FILTER_HZ = 5, FW_PARAM_D_ON_MEASUREMENT = 6,
     FW_PARAM_GRAVITY_COMP = 7, FW_PARAM_PAYLOAD_KG = 8, FW_PARAM_MAX_SPEED = 9,
-    FW_PARAM_COUNT = 10
+    FW_PARAM_FEEDFORWARD = 10,
+    FW_PARAM_COUNT = 11
 } fw_param_t;
 
 typedef enum {
@@ -96,6 +99,8 @@ typedef struct {
     uint32_t      d_filter_hz[3];   /* 0: no filter (as reported back) */
     fw_grav_cfg_t grav;
     bool          grav_comp;
+    fw_ff_cfg_t   ff;               /* link inertias of the feed-forward (fw/ff.h) */
+    bool          feedforward;      /* velocity and acceleration feed-forward of moves */
     int32_t       max_speed_rad_s_q16;
 } fw_ctrl_params_t;
 
@@ -164,6 +169,7 @@ typedef struct {
     int32_t  line_from_m_q24[3];
     fw_kin_branch_t line_branch;
     fw_pid_state_t pid[3];
+    fw_ff_diff_t ff_diff;       /* set points of a Cartesian line, for its feed-forward */
     int32_t  tau_nm_q16[3];
     uint32_t steps;             /* control steps run */
     uint32_t ticks;             /* timer ticks (real time) or steps (lockstep) */
