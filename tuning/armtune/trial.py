@@ -244,7 +244,7 @@ class _Driver:
     sends frames only while running inside on_tick, so every frame leaves
     right after an encoder frame (see the module's doc)."""
 
-    WATCH = ("GOAL_STATUS", "PARAM_ACK", "COMMAND_ACK", "FW_STATUS", "FW_COUNTERS")
+    WATCH = ("GOAL_STATUS", "PARAM_ACK", "COMMAND_ACK", "FW_STATUS", "FW_COUNTERS", "SETPOINT_TRACE")
 
     def __init__(self, spec: dict, plant, bus, robot: dict, stop: threading.Event):
         self.spec, self.plant, self.bus, self.robot, self.stop = spec, plant, bus, robot, stop
@@ -269,6 +269,7 @@ class _Driver:
         self.active_gains: dict = {}
         self.failure: str | None = None
         self.records: list[dict] = []
+        self.sp_trace: dict[int, tuple] | None = None   # tick -> set points, while a move is traced
         self.effort = np.asarray(robot["limits"]["effort_nm"], dtype=float)
         self.gen = self.script()
 
@@ -300,6 +301,10 @@ class _Driver:
                 self.fw_status = sig
             elif name == "FW_COUNTERS":
                 self.fw_counters[int(sig["FC_PAGE"])] = sig
+            elif name == "SETPOINT_TRACE" and self.sp_trace is not None:
+                # traced by step k before the torque of k + 1: k < this tick, and close
+                k = self.tick - ((self.tick - int(sig["SP_TICK"])) % 128 or 128)
+                self.sp_trace[k] = (sig["SP_Q0"], sig["SP_Q1"], sig["SP_Q2"])
         self.inbox.clear()
 
     def send(self, msg) -> None:
@@ -450,6 +455,8 @@ class _Driver:
         target = np.round(target * 65536) / 65536
         mode = "step" if mv["kind"] == "step" else "move"
         self.send(joint_target_frame(self.node, target.tolist(), mode, seq=idx))
+        k0 = self.tick + 1           # the first tick whose torque has the new set point
+        self.sp_trace = {} if mode == "move" else None
         n = int(round(mv["window_s"] / DT_S))
         q = np.empty((n + 1, 3))
         tau = np.empty((n + 1, 3))
@@ -466,6 +473,9 @@ class _Driver:
         y = q[:, j]
         res.update(step_result(t, y, tau[:, j], self.hold_q[j], target[j], self.effort[j],
                                move_ticks=0))
+        if mode == "move":
+            res.update(self.tracking(j, q, target[j], k0, res.get("settling_s")))
+        self.sp_trace = None
         others = [i for i in range(3) if i != j]
         res["coupling_mrad"] = _r(float(np.max(np.abs(q[:, others] - self.hold_q[others]))) * 1e3, 4)
         if self.spec.get("record"):
@@ -473,6 +483,19 @@ class _Driver:
                                  "hold": self.hold_q.tolist(), "target": target.tolist()})
         if fault is not None:
             raise _MoveFailed(fault)
+
+    def tracking(self, j, q, target, k0, settling_s):
+        """Of a smooth move: the largest |set point - position| while it runs
+        (from the firmware's SETPOINT_TRACE), when the set point arrived, and
+        the settling tail after that."""
+        sp = {k - k0: v[j] for k, v in self.sp_trace.items() if 0 <= k - k0 < len(q)}
+        if not sp:
+            return {"tracking_mrad": None, "move_s": None, "tail_s": None}
+        err = max(abs(q[i, j] - v) for i, v in sp.items())
+        done = [i for i, v in sorted(sp.items()) if abs(v - target) < 1e-6]
+        move_s = done[0] * DT_S if done else None
+        tail = None if settling_s is None or move_s is None else max(0.0, settling_s - move_s)
+        return {"tracking_mrad": _r(err * 1e3, 4), "move_s": _r(move_s, 3), "tail_s": _r(tail, 4)}
 
     def path(self, mv, res):
         goals, rows = mv["goals"], []
@@ -612,6 +635,8 @@ def run_trial(spec: dict, *, bus_address: tuple[str, int] | None = None,
         cmd = firmware_cmd("udp_multicast", group, spec["node"], True, config.gains("default"),
                            robot, rates, payload=payload if model_payload is None else model_payload)
         cmd[cmd.index("--can") + 1] = f"udp_multicast:{group}:{port}"
+        # the feed-forward's link inertias, from the one config (armhil.stack does not pass them)
+        cmd += ["--inertias", ",".join(repr(float(v)) for v in robot["mass"]["link_inertia_kgm2"])]
         with open(logdir / "firmware.log", "w") as log:
             fw = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                   preexec_fn=_child_setup("firmware", False))
