@@ -49,6 +49,14 @@ def gains(J: float, omega: float, zeta: float, kappa: float) -> tuple[float, flo
     return J * omega ** 2, kappa * J * omega ** 3, 2.0 * zeta * J * omega
 
 
+def placement(J: float, p: float, i: float, d: float) -> dict:
+    """The inverse of gains(): omega, zeta, kappa of given gains (omega 0 for p = 0)."""
+    if p <= 0:
+        return {"omega": 0.0, "zeta": 1.0, "kappa": 1e-6}
+    w = float(np.sqrt(p / J))
+    return {"omega": w, "zeta": d / (2.0 * J * w), "kappa": max(1e-6, i / (J * w ** 3))}
+
+
 def omega_for(J: float, settling_s: float | None, amplitude: float, effort_nm: float) -> float:
     """A starting bandwidth: twice what the settling bound needs (a critically
     damped loop settles to 2 % in about 6/omega; the margin is for the

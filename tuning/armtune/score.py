@@ -12,7 +12,9 @@ Cost of one step (lower is better), in seconds of settling time:
   + 5 x (sum of each bound's relative excess: (value - bound) / bound)
   + saturation: 0.01 per ms at the effort limit beyond the first 5 ms (the D
     kick of a set-point step saturates for a tick whatever the gains)
-  + chatter: (mean |torque change| per tick - CHATTER_NM) / CHATTER_NM when above
+  + chatter: (mean |torque change| per tick - bound) / bound when above; the
+    bound is CHATTER_NM, or the seed's own chatter where that is larger
+    (spec "seed")
 A trial's cost is the sum over its steps. A failed step (fault, refusal) costs
 FAILED_COST plus what was measured: worse than any step that ran, and never
 dropped.
@@ -83,7 +85,7 @@ def violations(m: dict, spec: dict[str, float]) -> dict[str, float]:
     happened (None) violates its bound more than one at the window's end."""
     out = {}
     for key, bound in spec.items():
-        if key == SEED:
+        if key in (SEED, "chatter_nm"):
             continue
         v = m.get(key)
         if v is None:       # as if it happened at the window's end, and worse
@@ -107,7 +109,8 @@ def step_cost(m: dict, spec: dict[str, float]) -> float:
     c = settle + 0.2 * (m.get("rise_s") if m.get("rise_s") is not None else window)
     c += 5.0 * sum(violations(m, spec).values())
     c += 0.01 * max(0.0, (m.get("saturated_ms") or 0.0) - SAT_FREE_MS)
-    c += max(0.0, ((m.get("chatter_nm") or 0.0) - CHATTER_NM) / CHATTER_NM)
+    chatter = spec.get("chatter_nm", CHATTER_NM)
+    c += max(0.0, ((m.get("chatter_nm") or 0.0) - chatter) / chatter)
     if m.get("status", "ok") != "ok":
         c += FAILED_COST
     return c

@@ -6,9 +6,11 @@ gains found so far, at first the base preset's):
   1. identification: the base gains' step of that joint (gravity compensation
      on) is recorded and the joint's effective inertia J fitted
      (armtune.identify); a pole placement (zeta = 1, a small integral, omega
-     from the settling bound and the effort limit) is the search's first point;
+     from the settling bound, the effort limit and the base gains' own
+     bandwidth) is the search's first point, the base gains themselves the
+     second;
   2. search: optuna's TPE sampler over omega (a factor 4 either way of the
-     first point), zeta (0.4..20: the seed's tables are overdamped), the integral share kappa (1e-4..1) and the
+     first point), zeta (0.4..20: the seed's tables are overdamped), the integral share kappa (1e-6..1, below 1e-4 no integral) and the
      integral clamp (0.5 N*m..the effort limit), all log-uniform; p, i, d
      follow from identify.gains, rounded to 3 significant digits and clipped
      to the firmware's own range. Each trial steps the joint with gravity
@@ -38,7 +40,7 @@ from armhil.client import param_range
 
 from . import identify
 from .runner import run_trials
-from .score import FAILED_COST, SEED, meets, parse_spec, spec_text, trial_cost
+from .score import CHATTER_NM, FAILED_COST, SEED, meets, parse_spec, spec_text, trial_cost
 from .trial import GAIN_NAMES, demo_goals, gains_of, make_spec, path_move, step_move
 
 SEED_PRESETS = (("seed-unloaded", 0.01), ("seed-30kg", 30.0))
@@ -106,9 +108,16 @@ def _limits(effort: float) -> dict[str, tuple[float, float]]:
     return lim
 
 
+#: An integral share below this is no integral at all (i = 0, i_clamp = 0, as
+#: the seed's tables have on joints 0 and 2): a third of kappa's range.
+KAPPA_OFF = 1e-4
+
+
 def candidate(J: float, params: dict, lim: dict) -> dict:
     p, i, d = identify.gains(J, params["omega"], params["zeta"], params["kappa"])
     g = {"p": p, "i": i, "d": d, "i_clamp": params["i_clamp"]}
+    if params["kappa"] < KAPPA_OFF:
+        g["i"] = g["i_clamp"] = 0.0
     return {k: min(lim[k][1], max(lim[k][0], sig3(v))) for k, v in g.items()}
 
 
@@ -179,15 +188,21 @@ def tune(opt: TuneOptions) -> dict:
             return bounds[m["gravity_comp"]]
         w0 = identify.omega_for(J, min([b.get("settling_s", 9.9) for b in bounds.values()]),
                                 opt.amplitude, effort[j])
+        # the base gains as a point of the same space: the search must cover them
+        base_pt = identify.placement(J, current["p"][j], current["i"][j], current["d"][j])
+        w0 = max(w0, base_pt["omega"])
         first = {"omega": w0, "zeta": 1.0, "kappa": 0.02, "i_clamp": min(lim["i_clamp"][1], 50.0)}
         dists = {"omega": optuna.distributions.FloatDistribution(max(0.5, w0 / 4), min(150.0, w0 * 4), log=True),
                  "zeta": optuna.distributions.FloatDistribution(0.4, 20.0, log=True),
-                 "kappa": optuna.distributions.FloatDistribution(1e-4, 1.0, log=True),
+                 "kappa": optuna.distributions.FloatDistribution(KAPPA_OFF / 100, 1.0, log=True),
                  "i_clamp": optuna.distributions.FloatDistribution(0.5, lim["i_clamp"][1], log=True)}
         sampler = optuna.samplers.TPESampler(seed=opt.seed * 1009 + j, multivariate=True,
                                              n_startup_trials=max(3, min(10, opt.trials // 3)))
         study = optuna.create_study(direction="minimize", sampler=sampler)
         study.enqueue_trial(first)
+        if base_pt["omega"] > 0:
+            study.enqueue_trial({k: min(d.high, max(d.low, base_pt.get(k, current["i_clamp"][j] or d.low)))
+                                 for k, d in dists.items()})
         rows = []
         done = 0
         while done < opt.trials:
@@ -292,6 +307,7 @@ def seed_bounds(m: dict, user: dict, window_s: float) -> dict:
         tighten("sse_mrad", m["sse_mrad"] + TIE["sse_mrad"])
     if m.get("rise_s") is not None:
         tighten("rise_s", m["rise_s"] + TIE["rise_s"])
+    b["chatter_nm"] = max(CHATTER_NM, m.get("chatter_nm") or 0.0)   # a penalty, not a bound
     settle = m.get("settling_s")
     tighten("settling_s", max(0.01, settle - 2 * TIE["settling_s"]) if settle is not None else window_s * 0.9)
     return b
