@@ -549,7 +549,8 @@ class _Driver:
         res["goals"] = rows
         reached = [r["error_mm"] for r in rows if r["status"] == "reached" and r["error_mm"] is not None]
         res["path_error_mm"] = max(reached) if reached else None
-        res["path_time_s"] = _r(sum(r["time_s"] for r in rows if r["time_s"] is not None), 3)
+        times = [r["time_s"] for r in rows if r["status"] == "reached" and r["time_s"] is not None]
+        res["path_time_s"] = _r(sum(times), 3) if times else None
         wrong = [r for r in rows if (r["status"] == "reached") != (r["expected"] == "reachable")
                  or (r["expected"] == "unreachable" and r["status"] != "rejected")]
         if failure is not None:

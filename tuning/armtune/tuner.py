@@ -378,8 +378,9 @@ def ros_yaml(report: dict) -> str:
     out = [f"# The coursework's ros_control controller file (seed Figure 15's layout),",
            f"# filled with gains tuned by `armctl tune` on the armhil plant (payload",
            f"# {report['payload_kg']:g} kg, spec {report['spec']}). armhil loads it with",
-           "# `armctl gains load-ros FILE`. ros_control has no gravity compensation: the",
-           "# gains were scored with it on and off (see the tune report).",
+           "# `armctl gains load-ros FILE`. Scored with armhil's gravity compensation",
+           f"# {report['gravity_comp']}; ros_control has none: the report's side by side",
+           "# has every joint with it off as well.",
            "DESE3R:", "  joint_state_controller:", "    type: joint_state_controller/JointStateController",
            "    publish_rate: 50"]
     for j in range(3):
