@@ -2,7 +2,7 @@
 # filled with gains tuned by `armctl tune` on the armhil plant (payload
 # 30 kg, spec seed). armhil loads it with
 # `armctl gains load-ros FILE`. Scored with armhil's gravity compensation
-# on; ros_control has none: the report's side by side
+# on (joint 0) and both (joints 1, 2); ros_control has none: the report's side by side
 # has every joint with it off as well.
 DESE3R:
   joint_state_controller:
@@ -19,4 +19,4 @@ DESE3R:
   joint_2_position_controller:
     type: effort_controllers/JointPositionController
     joint: joint_2
-    pid: {p: 1920.0, i: 0.0, d: 629.0}
+    pid: {p: 3230.0, i: 0.0, d: 869.0}

@@ -47,6 +47,20 @@ def _worker_init() -> None:
     from . import netns
 
     netns.enter()
+    _import_pybullet_quietly()
+
+
+def _import_pybullet_quietly() -> None:
+    """pybullet prints its build time on stderr when imported: once per
+    worker, it would only clutter the progress lines."""
+    fd = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet  # noqa: F401
+    finally:
+        os.dup2(fd, 2)
+        os.close(fd)
 
 
 def _pool_trial(spec: dict) -> dict:
