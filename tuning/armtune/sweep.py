@@ -154,6 +154,14 @@ def _series(rows, others):
     return out
 
 
+UNITS = {"payload": "kg", "model_payload": "kg", "l0": "m", "l1": "m", "l2": "m", "encoder_noise": "rad",
+         "loss": "probability per frame"}
+
+
+def _xlabel(x: str) -> str:
+    return f"{x} [{UNITS[x]}]" if x in UNITS else x
+
+
 def plot(path: Path, grid, rows: list[dict]) -> None:
     """Settling time, overshoot and steady-state error per joint and the demo
     path's worst error against the swept parameter; failed trials as x marks."""
@@ -177,7 +185,7 @@ def plot(path: Path, grid, rows: list[dict]) -> None:
             bad = [xx for xx, r in zip(xs, rs) if r["status"] != "ok"]
             if bad:
                 ax.plot(bad, [0] * len(bad), "rx", markersize=8)
-        ax.set_xlabel(x)
+        ax.set_xlabel(_xlabel(x))
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     ax = axs.flat[3]
@@ -188,7 +196,7 @@ def plot(path: Path, grid, rows: list[dict]) -> None:
         bad = [xx for xx, r in zip(xs, rs) if r["status"] != "ok"]
         if bad:
             ax.plot(bad, [0] * len(bad), "rx", markersize=8, label=f"{name}: failed")
-    ax.set_xlabel(x)
+    ax.set_xlabel(_xlabel(x))
     ax.set_ylabel("demo path: worst goal error [mm]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)

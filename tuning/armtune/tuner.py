@@ -315,7 +315,7 @@ def seed_bounds(m: dict, user: dict, window_s: float) -> dict:
 
 def _not_worse(key: str, tuned, seed) -> bool:
     if tuned is None:
-        return seed is None and key not in ("settling_s",)
+        return seed is None      # neither happened: a tie (better_settling says the rest)
     if seed is None:
         return True         # the seed's step never got there
     return tuned <= seed + TIE[key]
