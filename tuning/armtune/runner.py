@@ -114,8 +114,9 @@ def run_ray(specs: list[dict], address: str, workers: int | None = None,
         import ray
     except ImportError as e:
         raise ArmhilError(f"Ray is not installed ({e}): pip install 'ray' (see pyproject.toml)") from None
-    started = False
     if not ray.is_initialized():
+        # once per process (armctl tune asks for many batches), shut down at exit
+        import atexit
         try:
             if address == "local":
                 ray.init(address="local", num_cpus=workers or default_workers(),
@@ -125,27 +126,23 @@ def run_ray(specs: list[dict], address: str, workers: int | None = None,
                 ray.init(address=address, log_to_driver=False, configure_logging=False)
         except Exception as e:
             raise ArmhilError(f"cannot start or join Ray at {address!r}: {e}") from None
-        started = True
-    try:
-        task = ray.remote(num_cpus=1, max_retries=0)(_ray_trial)
-        refs = [task.remote(s) for s in specs]
-        index = {ref: k for k, ref in enumerate(refs)}
-        results: list[dict | None] = [None] * len(specs)
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                k = index[ref]
-                try:
-                    results[k] = ray.get(ref)
-                except Exception as e:
-                    results[k] = failed_result(specs[k], f"Ray task failed: {type(e).__name__}: {e}")
-                if progress:
-                    progress(k, results[k])
-        return results  # type: ignore[return-value]
-    finally:
-        if started:
-            ray.shutdown()
+        atexit.register(ray.shutdown)
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_trial)
+    refs = [task.remote(s) for s in specs]
+    index = {ref: k for k, ref in enumerate(refs)}
+    results: list[dict | None] = [None] * len(specs)
+    pending = list(refs)
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            k = index[ref]
+            try:
+                results[k] = ray.get(ref)
+            except Exception as e:
+                results[k] = failed_result(specs[k], f"Ray task failed: {type(e).__name__}: {e}")
+            if progress:
+                progress(k, results[k])
+    return results  # type: ignore[return-value]
 
 
 def run_trials(specs: list[dict], *, workers: int | None = None, ray: str | None = None,
