@@ -5,6 +5,20 @@
 /* Q16 x Q16 -> Q16 (arithmetic shift of a signed product, as elsewhere in the core) */
 static int64_t mul16(int64_t a, int64_t b) { return (a * b) >> 16; }
 
+/* The reference is clamped to +-64 rad/s and +-4096 rad/s^2 (far beyond any
+ * move of this arm): with masses up to 200 kg and links up to 10 m every
+ * product below then stays inside int64, whatever a caller passes. */
+#define FF_QD_MAX_Q16  ((int64_t)64 << 16)
+#define FF_QDD_MAX_Q16 ((int64_t)4096 << 16)
+static int64_t clamp_qd(int32_t v)
+{
+    return v > FF_QD_MAX_Q16 ? FF_QD_MAX_Q16 : (v < -FF_QD_MAX_Q16 ? -FF_QD_MAX_Q16 : v);
+}
+static int64_t clamp_qdd(int32_t v)
+{
+    return v > FF_QDD_MAX_Q16 ? FF_QDD_MAX_Q16 : (v < -FF_QDD_MAX_Q16 ? -FF_QDD_MAX_Q16 : v);
+}
+
 /* The quintic's shape derivatives are kept in Q24 (not Q30) so that a full
  * joint range times the acceleration shape (peak 5.77) stays inside int64. */
 void fw_ff_reference_traj(const fw_traj_t *t, uint32_t rate_hz,
@@ -94,8 +108,10 @@ void fw_ff_torque(const fw_grav_cfg_t *g, const fw_ff_cfg_t *ff, const fw_kin_cf
                       + m22 + 2 * mul16(beta, C2);
     const int64_t bs2 = mul16(beta, S2);
 
-    const int64_t qd0 = qd_rad_s_q16[0], qd1 = qd_rad_s_q16[1], qd2 = qd_rad_s_q16[2];
-    const int64_t a0 = qdd_rad_s2_q16[0], a1 = qdd_rad_s2_q16[1], a2 = qdd_rad_s2_q16[2];
+    const int64_t qd0 = clamp_qd(qd_rad_s_q16[0]), qd1 = clamp_qd(qd_rad_s_q16[1]);
+    const int64_t qd2 = clamp_qd(qd_rad_s_q16[2]);
+    const int64_t a0 = clamp_qdd(qdd_rad_s2_q16[0]), a1 = clamp_qdd(qdd_rad_s2_q16[1]);
+    const int64_t a2 = clamp_qdd(qdd_rad_s2_q16[2]);
     const int64_t w00 = mul16(qd0, qd0);
     const int64_t t0 = mul16(m00, a0) + mul16(mul16(m00_1, qd1) + mul16(m00_2, qd2), qd0);
     const int64_t t1 = mul16(m11, a1) + mul16(m12, a2)

@@ -31,7 +31,9 @@
  *
  * Units and Q formats: masses kg Q16, inertias kg*m^2 Q16 (as fw/grav.h);
  * lengths, angles as fw/kin.h; qd rad/s Q16, qdd rad/s^2 Q16; torques N*m
- * Q16. Results saturate to int32. No floating point, no statics; reentrant.
+ * Q16. fw_ff_torque clamps qd to +-64 rad/s and qdd to +-4096 rad/s^2 (no
+ * product overflows for masses up to 200 kg and links up to 10 m); results
+ * saturate to int32. No floating point, no statics; reentrant.
  */
 #ifndef FW_FF_H
 #define FW_FF_H
