@@ -4,6 +4,8 @@
  * counters the port reports. No wire format here (proto.c has it). */
 #include "fw/ctrl.h"
 
+#include "fw/fixed.h"
+
 #include <stddef.h>
 #include <string.h>
 
@@ -187,9 +189,32 @@ static void check_limits(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *ou
 
 /* ---- the control step ---------------------------------------------------- */
 
+/* Feed-forward of the trajectory under way (fw/ff.h): the quintic's own
+ * derivatives for joint moves, backward differences for Cartesian lines;
+ * nothing for steps, streams and holds. */
+static void add_feedforward(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, bool moving, bool line,
+                            int32_t ff[3])
+{
+    if (!moving) {
+        fw_ff_diff_reset(&c->ff_diff);
+        return;
+    }
+    int32_t qd[3], qdd[3], tau[3];
+    if (line) {
+        fw_ff_reference_diff(&c->ff_diff, c->q_sp_rad_q28, cfg->rate_hz, qd, qdd);
+    } else {
+        fw_ff_reference_traj(&c->traj, cfg->rate_hz, qd, qdd);
+    }
+    fw_ff_torque(&c->prm.grav, &c->prm.ff, &cfg->kin, c->q_sp_rad_q28, qd, qdd, tau);
+    for (int j = 0; j < 3; j++) {
+        ff[j] = fw_add_sat_i32(ff[j], tau[j]);
+    }
+}
+
 static void step(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
 {
     bool moving = false;
+    const bool line = c->line;      /* before the set point: a line's last sample ends it */
     if (c->state == FW_STATE_ENABLED) {
         moving = fw_motion_next_set_point(cfg, c);
         check_limits(cfg, c, out);     /* may leave ENABLED */
@@ -198,6 +223,9 @@ static void step(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out)
         int32_t ff[3] = {0, 0, 0};
         if (c->prm.grav_comp) {
             fw_grav_torque(&c->prm.grav, &cfg->kin, c->q_sp_rad_q28, ff);
+        }
+        if (c->prm.feedforward) {
+            add_feedforward(cfg, c, moving, line, ff);
         }
         for (int j = 0; j < 3; j++) {
             c->tau_nm_q16[j] = fw_pid_step(&c->prm.pid[j], &c->pid[j], c->q_sp_rad_q28[j],

@@ -44,6 +44,8 @@ static const field_t FIELDS[FW_CFG_F_COUNT] = {
                             AT(params.grav.m_link_kg_q16), T_I32, 16, 0},
     [FW_CFG_F_CASING_MASS] = {{"casing_mass", "kg", 1, false, 0, NANO(100)},
                               AT(params.grav.m_casing_kg_q16), T_I32, 16, 0},
+    [FW_CFG_F_LINK_INERTIA] = {{"link_inertia", "kg*m^2", 3, false, 0, NANO(100)},
+                               AT(params.ff.i_link_kgm2_q16), T_I32, 16, 0},
     [FW_CFG_F_GRAVITY] = {{"gravity", "m/s^2", 1, false, 0, NANO(100)},
                           AT(params.grav.g_m_s2_q16), T_I32, 16, 0},
     [FW_CFG_F_RATE_HZ] = {{"rate_hz", "Hz", 1, false, NANO(10), NANO(20000)}, AT(rate_hz), T_U32, 0, 0},

@@ -54,6 +54,8 @@ static const row_t ROWS[FW_PARAM_COUNT] = {
     /* 0.01 .. 20 rad/s */
     [FW_PARAM_MAX_SPEED] = {{"max_speed", "rad/s", false, 655, Q16(20), 0},
                             ONE(max_speed_rad_s_q16), STORE_Q16},
+    [FW_PARAM_FEEDFORWARD] = {{"feedforward", "", false, 0, ONE_Q16, FW_PARAM_F_FLAG},
+                              ONE(feedforward), STORE_FLAG},
 };
 
 bool fw_param_info(unsigned id, fw_param_info_t *info)

@@ -159,6 +159,7 @@ typedef struct {
     fw_traj_t traj;             /* joint move, or the path parameter of a line */
     bool     line;              /* Cartesian line: traj.q_*[0] is s in Q28 */
     int32_t  line_from_m_q24[3];
+    fw_ff_diff_t ff_diff;       /* set points of a Cartesian line, for its feed-forward */
     fw_pid_state_t pid[3];
     int32_t  tau_nm_q16[3];
     uint32_t steps;             /* control steps run */

@@ -20,6 +20,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "fw/ff.h"
 #include "fw/grav.h"
 #include "fw/pid.h"
 
@@ -28,7 +29,8 @@ typedef enum {
     FW_PARAM_P = 0, FW_PARAM_I = 1, FW_PARAM_D = 2, FW_PARAM_I_CLAMP = 3,
     FW_PARAM_EFFORT_LIMIT = 4, FW_PARAM_D_FILTER_HZ = 5, FW_PARAM_D_ON_MEASUREMENT = 6,
     FW_PARAM_GRAVITY_COMP = 7, FW_PARAM_PAYLOAD_KG = 8, FW_PARAM_MAX_SPEED = 9,
-    FW_PARAM_COUNT = 10
+    FW_PARAM_FEEDFORWARD = 10,
+    FW_PARAM_COUNT = 11
 } fw_param_t;
 
 /* PARAM_ACK results (PA_RESULT); the numbers go on the wire.
@@ -56,6 +58,8 @@ typedef struct {
     fw_grav_cfg_t grav;             /* m_ee_kg_q16 is the PAYLOAD_KG parameter */
     bool          grav_comp;
     int32_t       max_speed_rad_s_q16;
+    fw_ff_cfg_t   ff;               /* link inertias of the feed-forward (fw/ff.h) */
+    bool          feedforward;      /* velocity and acceleration feed-forward of moves */
 } fw_ctrl_params_t;
 
 /* Limits that depend on the configuration or on another parameter. */
