@@ -636,8 +636,6 @@ def run_trial(spec: dict, *, bus_address: tuple[str, int] | None = None,
         cmd = firmware_cmd("udp_multicast", group, spec["node"], True, config.gains("default"),
                            robot, rates, payload=payload if model_payload is None else model_payload)
         cmd[cmd.index("--can") + 1] = f"udp_multicast:{group}:{port}"
-        # the feed-forward's link inertias, from the one config (armhil.stack does not pass them)
-        cmd += ["--inertias", ",".join(repr(float(v)) for v in robot["mass"]["link_inertia_kgm2"])]
         with open(logdir / "firmware.log", "w") as log:
             fw = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                   preexec_fn=_child_setup("firmware", False))
