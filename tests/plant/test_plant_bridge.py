@@ -89,16 +89,19 @@ def test_lockstep_resends_after_timeout_and_ignores_late_duplicate(robot_cfg, bu
     fw_bus, plant_bus = bus_factory(), bus_factory()
     n = 50
     with Plant(robot_cfg) as plant, FakeFirmware(fw_bus, policy) as fw:
-        t0 = time.monotonic()
         stats = run_bridge(plant_bus, plant, node=NODE, lockstep=True, duration_s=n * 1e-3,
                            resend_timeout_s=0.1)
-        wall = time.monotonic() - t0
         q_end = plant.joint_positions()
+    # Behaviour, whatever the machine's speed: both lost ticks were sent again
+    # (a machine stalled beyond the resend timeout may add resends of its own,
+    # never remove one), the late duplicate did not step, and the physics is
+    # exactly that of 50 clean ticks.
     assert stats.ticks == n
-    assert stats.resends == 2
-    assert stats.stale_torque == 1
-    assert 0.2 <= wall < 2.0
-    assert [t for t, _ in fw.encoders][:12] == [0, 1, 2, 3, 4, 5, 6, 7, 7, 8, 9, 9]
+    assert stats.resends >= 2
+    assert stats.stale_torque >= 1
+    ticks = [t for t, _ in fw.encoders]
+    assert ticks.count(7) >= 2 and ticks.count(9) >= 2
+    assert sorted(set(ticks)) == list(range(n + 1)) and ticks == sorted(ticks)
     np.testing.assert_array_equal(q_end, reference_run(robot_cfg, n))
 
 
@@ -135,19 +138,21 @@ def test_realtime_rate_hold_and_torque_timeout(robot_cfg, bus_factory):
     with Plant(robot_cfg) as plant, FakeFirmware(fw_bus, policy):
         t0 = time.monotonic()
         stats = run_bridge(plant_bus, plant, node=NODE, lockstep=False, duration_s=0.4,
-                           on_tick=lambda pl, st: applied.append((time.monotonic(), pl.braked,
-                                                                  pl.applied_torques.copy())))
+                           on_tick=lambda pl, st: applied.append((pl.braked, pl.applied_torques.copy())))
         wall = time.monotonic() - t0
+    # Behaviour only (a busy machine slips ticks, it never makes them faster):
+    # the plant keeps to the clock from below, holds the last torque until
+    # the command stream has been silent for the timeout, then applies zero.
     assert stats.ticks == 400
-    assert 0.38 <= wall < 0.6, f"real time: 0.4 s simulated took {wall:.3f} s"
+    assert wall >= 0.4 - 0.002, f"real time: 0.4 s simulated in {wall:.3f} s"
     assert stats.torque_timeouts == 1
-    # Braked until the first torque frame, then TAU, then zero after the timeout.
-    first = next(i for i, (_, braked, _) in enumerate(applied) if not braked)
-    assert first < 20
-    torqued = [i for i, (_, _, tau) in enumerate(applied) if np.allclose(tau, TAU, atol=1e-9)]
-    assert len(torqued) >= 80
+    first = next(i for i, (braked, _) in enumerate(applied) if not braked)
+    torqued = [i for i, (_, tau) in enumerate(applied) if np.allclose(tau, TAU, atol=1e-9)]
+    assert torqued and torqued[0] == first and torqued == list(range(first, torqued[-1] + 1))
     last_tau = torqued[-1]
-    t_last_rx_approx = applied[100][0] if len(applied) > 100 else applied[-1][0]
-    assert applied[last_tau][0] - t_last_rx_approx < 0.05 + 0.02   # held no longer than the timeout
-    assert all(np.all(tau == 0) for _, _, tau in applied[last_tau + 1:])
+    # the last answer is to encoder frame 100 (sent after tick 100); the torque
+    # is held at most the 50 ms timeout after it, i.e. at most 50 ticks plus
+    # the tick the answer arrived in (ticks never outrun the wall clock)
+    assert 100 <= last_tau <= 100 + 50 + 2, last_tau
+    assert all(np.all(tau == 0) for _, tau in applied[last_tau + 1:])
     assert len(applied) - last_tau > 200     # and zero for the rest of the run

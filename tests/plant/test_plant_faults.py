@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from plant_fakes import NODE, TAU, FakeFirmware
+from armproto.ticks import TickClock
 from sim_bridge.bridge import run_bridge
 from sim_bridge.faults import FaultCounters, FaultSpec, FaultyBus
 from sim_bridge.plant import Plant
@@ -162,18 +163,16 @@ def test_restart_goes_silent_and_comes_back_at_home(robot_cfg, bus_factory):
 
 def test_stop_encoder_in_real_time(robot_cfg, bus_factory):
     fw_bus, plant_bus = bus_factory(), bus_factory()
-    stamps = []
-
-    def policy(fw, tick, n):
-        stamps.append(time.monotonic())
-        return [(tick, TAU, 0, NODE)]
-
-    with Plant(robot_cfg) as plant, FakeFirmware(fw_bus, policy):
+    with Plant(robot_cfg) as plant, FakeFirmware(fw_bus) as fw:
         stats = run_bridge(plant_bus, plant, node=NODE, lockstep=False, duration_s=0.3,
                            faults=FaultSpec(stop_encoder=[(0.1, 0.15)]))
-    gaps = np.diff(stamps)
     assert stats.extra["faults"]["stopped_frames"] == 50
-    assert 0.045 < gaps.max() < 0.09          # one 50 ms hole, nothing else near it
-    assert np.sort(gaps)[-2] < 0.02
+    # counted in the plant's ticks, not the clock: one hole of exactly the 50
+    # ticks of the window, every other tick's frame there
+    clock, steps = TickClock(), []
+    for tick, _ in fw.encoders:
+        steps.append(clock.on_encoder(tick))
+    holes = [(a, b) for a, b in zip(steps, steps[1:]) if b - a != 1]
+    assert holes == [(99, 150)], holes        # the frames of ticks 100..149 (0.10..0.15 s)
     with pytest.raises(ValueError, match="real-time"):
         run_bridge(plant_bus, plant, lockstep=True, faults=FaultSpec(stop_encoder=[(0.1, 0.15)]))

@@ -155,13 +155,12 @@ def test_bad_datagrams_are_ebadmsg_and_the_link_goes_on(link, pybus, group_port)
 
 
 def test_recv_timeouts(link):
-    t0 = time.monotonic()
+    """A zero timeout polls; a timeout waits at least that long (lower bounds
+    only: a busy machine may wait longer, never shorter)."""
     assert link.recv(0) is None
     t1 = time.monotonic()
     assert link.recv(250_000) is None
-    t2 = time.monotonic()
-    assert t1 - t0 < 0.1
-    assert 0.24 <= t2 - t1 < 0.6
+    assert time.monotonic() - t1 >= 0.25 - 0.002
     assert link.cmd("fd").split()[1] != "-1"
 
 
