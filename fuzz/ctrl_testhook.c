@@ -120,6 +120,17 @@ void ctrl_counters(const fw_ctrl_t *c, uint32_t out[6])
     out[5] = c->cnt.send_errors;
 }
 
+/* The rejection counters by cause, in CAUSES order (tests/helpers/ctrl.py). */
+void ctrl_causes(const fw_ctrl_t *c, uint32_t out[6])
+{
+    out[0] = c->cnt.bad_length;
+    out[1] = c->cnt.unknown_id;
+    out[2] = c->cnt.bad_format;
+    out[3] = c->cnt.bad_value;
+    out[4] = c->cnt.wrong_state;
+    out[5] = c->cnt.bad_sequence;
+}
+
 /* The port's reports (fw/ctrl.h). */
 void ctrl_report_send_error(fw_ctrl_t *c) { fw_ctrl_count_send_error(c); }
 void ctrl_report_deadline_miss(fw_ctrl_t *c) { fw_ctrl_count_deadline_miss(c); }

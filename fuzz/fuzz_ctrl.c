@@ -26,10 +26,10 @@
  * is a valid fw_state_t and changes only by a transition of the header's
  * state machine caused by the frame (or tick) that allows it; every emitted
  * frame is a well-formed frame of ours; torques in every TORQUE_SETPOINT are
- * within the configured effort ceiling, and zero with the brake outside
+ * within the effort limit in force (PARAM_SET's, below the ceiling), and zero with the brake outside
  * ENABLED; the outbox holds <= FW_OUTBOX_MAX frames; counters never
  * decrease; frames_rx counts every frame and frames_rejected at most one per
- * frame; another node's frame changes nothing but frames_rx; a rejected
+ * frame, and it is the sum of its causes; another node's frame changes nothing but frames_rx; a rejected
  * frame changes no control state; outside ENABLED the set point, trajectory
  * and PID states stay put; the tunables stay within their documented ranges;
  * the outbox, drained after every call, never overflows (outbox_overflow
@@ -292,9 +292,15 @@ static void check_outbox(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_
         FZ_CHECK(arm_torque_setpoint_unpack(&t, o->data, o->len) == 0, "unpack");
         const int32_t tau[3] = {t.tq_tau0, t.tq_tau1, t.tq_tau2};
         for (int j = 0; j < 3; j++) {
-            const int32_t lim = effort_wire(cfg->effort_max_nm_q16[j]);
-            FZ_CHECK(tau[j] >= -lim && tau[j] <= lim, "torque %d of joint %d beyond %d", tau[j],
-                     j, lim);
+            /* the effort limit in force when the frame was computed: now, or
+             * (a lockstep resend repeats the cached frame) before this call;
+             * never merely the boot ceiling */
+            const int32_t active = b->prm.pid[j].effort_nm_q16 > c->prm.pid[j].effort_nm_q16
+                                       ? b->prm.pid[j].effort_nm_q16 : c->prm.pid[j].effort_nm_q16;
+            const int32_t lim = effort_wire(active);
+            FZ_CHECK(lim <= effort_wire(cfg->effort_max_nm_q16[j]), "active limit above the ceiling");
+            FZ_CHECK(tau[j] >= -lim && tau[j] <= lim, "torque %d of joint %d beyond its active "
+                     "effort limit %d", tau[j], j, lim);
         }
 #ifdef FZ_TOLERATE_KNOWN
         /* known bug (reported): a lockstep resend repeats a cached frame
@@ -302,8 +308,6 @@ static void check_outbox(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_
         if (b->answered && memcmp(o, &b->last_torque, sizeof *o) == 0) {
             continue;
         }
-#else
-        (void)b;
 #endif
         FZ_CHECK(t.tq_brake == 1u || c->state == FW_STATE_ENABLED,
                  "brake released in state %d", c->state);
@@ -349,6 +353,9 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
     FZ_CHECK(c->cnt.frames_rejected >= b->cnt.frames_rejected &&
              c->cnt.frames_rejected - b->cnt.frames_rejected <= (f != NULL ? 1u : 0u),
              "frames_rejected %u -> %u", b->cnt.frames_rejected, c->cnt.frames_rejected);
+    FZ_CHECK(c->cnt.frames_rejected == c->cnt.bad_length + c->cnt.unknown_id + c->cnt.bad_format +
+                 c->cnt.bad_value + c->cnt.wrong_state + c->cnt.bad_sequence,
+             "frames_rejected %u is not the sum of its causes", c->cnt.frames_rejected);
     FZ_CHECK(c->cnt.encoder_lost >= b->cnt.encoder_lost, "encoder_lost decreased");
     FZ_CHECK(c->cnt.deadline_misses == b->cnt.deadline_misses &&
              c->cnt.send_errors == b->cnt.send_errors, "the port's counters changed by a frame");

@@ -73,34 +73,41 @@ def storm_frames(rng: random.Random) -> list[Frame]:
     return frames
 
 
-def expected_rejection(f: Frame, answers: list[Frame]) -> int | None:
-    """What fw_ctrl_on_frame adds to frames_rejected for f in IDLE (None: not
-    settled here, see test_flagged_frames_on_our_tx_ids_are_counted)."""
+def expected_rejection(f: Frame, answers: list[Frame]) -> tuple[str | None, int]:
+    """(cause, count) fw_ctrl_on_frame adds for f in IDLE: the counter of
+    fw_ctrl_counters_t that must rise (by count; frames_rejected with it),
+    or (None, 0) for a frame that is not rejected."""
+    from armhil.fwcore import param_limits
+
     node = f.id & NODE_MASK
     if node != NODE and not (f.base == ESTOP and node == 0):
-        return 0                                                   # another arm's frame
+        return None, 0                                             # another arm's frame
+    if f.flags != 0:
+        return "bad_format", 1                                     # no frame of ours looks so
     if f.base in IGNORED_BASES:
-        return 0 if f.flags == 0 else None
+        return None, 0                                             # ours to send, or telemetry
     if f.base not in RX_LENGTH:
-        return 1                                                   # unknown id at our node
-    if f.flags != 0 or len(f.data) != RX_LENGTH[f.base]:
-        return 1                                                   # malformed
+        return "unknown_id", 1                                     # unknown id at our node
+    if len(f.data) != RX_LENGTH[f.base]:
+        return "bad_length", 1
     d = f.data
     if f.base == ESTOP:
-        return 0 if d[0] & 1 else 1
+        return (None, 0) if d[0] & 1 else ("bad_value", 1)
     if f.base == ENCODER:
-        return 0
+        return None, 0
     if f.base in (JOINT_TARGET, CART_GOAL):
-        return 1                                                   # motion while IDLE
+        return "wrong_state", 1                                    # motion while IDLE
     if f.base == COMMAND:
-        return 0 if d[0] in (CMD_ENABLE, CMD_DISABLE, CMD_CLEAR_FAULT) else 1
+        return (None, 0) if d[0] in (CMD_ENABLE, CMD_DISABLE, CMD_CLEAR_FAULT) else ("bad_value", 1)
     if f.base == PARAM_GET:
         joint, param = d[1], d[2]
-        return 1 if param >= 10 or (param <= 6 and joint > 2) else 0
+        rows = list(param_limits().values())                       # the firmware's own table
+        bad = param >= len(rows) or (rows[param].per_joint and joint > 2)
+        return ("bad_value", 1) if bad else (None, 0)
     assert f.base == PARAM_SET
     acks = [a for a in answers if a.base == PARAM_ACK]
     assert len(acks) == 1, f"PARAM_SET {f} answered by {answers}"
-    return 0 if acks[0].data[1] >> 4 == 0 else 1                  # PA_RESULT != OK
+    return (None, 0) if acks[0].data[1] >> 4 == 0 else ("bad_value", 1)   # PA_RESULT != OK
 
 
 def legit_transition(f: Frame) -> int | None:
@@ -141,16 +148,16 @@ def test_frame_storm_idle(hook, lockstep):
             "fd": 0, "transitions": 0, "param_set_ok": 0}
     rx0 = ctrl.counters()[0]
     for n, f in enumerate(frames):
-        before = ctrl.counters()
+        before, causes_before = ctrl.counters(), ctrl.causes()
         answers = ctrl.send(f)
-        after = ctrl.counters()
+        after, causes = ctrl.counters(), ctrl.causes()
         assert after[0] == before[0] + 1, f"frames_rx did not count {f}"
-        want = expected_rejection(f, answers)
+        cause, want = expected_rejection(f, answers)
         got = after[1] - before[1]
-        if want is None:
-            assert got in (0, 1)
-        else:
-            assert got == want, f"frames_rejected +{got} (want +{want}) for {f}"
+        assert got == want, f"frames_rejected +{got} (want +{want}) for {f}"
+        rose = {k: causes[k] - causes_before[k] for k in causes if causes[k] != causes_before[k]}
+        assert rose == ({cause: want} if want else {}), f"counted as {rose}, want {cause} for {f}"
+        assert after[1] == sum(causes.values()), "frames_rejected is not the sum of its causes"
         ours = f.id & NODE_MASK == NODE
         if got and ours and f.base in RX_LENGTH and f.flags == 0 and len(f.data) != RX_LENGTH[f.base]:
             seen["wrong_dlc_known_id"] += 1

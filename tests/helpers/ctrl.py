@@ -26,6 +26,9 @@ def _length(name: str) -> int:
     return db().get_message_by_name(name).length
 
 
+#: fw_ctrl_counters_t's rejection causes, as FW_COUNTERS names them
+CAUSES = ("bad_length", "unknown_id", "bad_format", "bad_value", "wrong_state", "bad_sequence")
+
 # dbc/arm.dbc: base ids (arbitration id = base | node) and lengths
 ESTOP, ENCODER, TORQUE, JOINT_TARGET, CART_GOAL, COMMAND = (
     _base(n) for n in ("ESTOP", "ENCODER_FEEDBACK", "TORQUE_SETPOINT", "JOINT_TARGET",
@@ -81,7 +84,7 @@ def load_testhook() -> ctypes.CDLL:
     lib.ctrl_tick.argtypes = [vp, vp, vp, ctypes.c_size_t]
     for fn in ("ctrl_state", "ctrl_fault", "ctrl_goal_active"):
         getattr(lib, fn).argtypes = [vp]
-    for fn in ("ctrl_counters", "ctrl_set_point", "ctrl_measured", "ctrl_torque"):
+    for fn in ("ctrl_counters", "ctrl_causes", "ctrl_set_point", "ctrl_measured", "ctrl_torque"):
         getattr(lib, fn).argtypes = [vp, vp]
     lib.ctrl_cfg_set.argtypes = [vp, vp, ctypes.c_char_p, ctypes.c_uint, ctypes.c_int64]
     lib.ctrl_on_frame_prefilled.argtypes = [vp, vp, ctypes.c_uint32, ctypes.c_uint, u8p,
@@ -136,6 +139,12 @@ class Ctrl:
         a = (ctypes.c_uint32 * 6)()
         self.lib.ctrl_counters(self.c, a)
         return tuple(a)
+
+    def causes(self) -> dict[str, int]:
+        """The rejection counters by cause (their sum is frames_rejected)."""
+        a = (ctypes.c_uint32 * len(CAUSES))()
+        self.lib.ctrl_causes(self.c, a)
+        return dict(zip(CAUSES, a))
 
     def configure(self, field: str, value: float | tuple[float, ...]) -> None:
         """Sets a configuration field (fw/ctrl_cfg.h name, SI units; one value
