@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from plant_model import fk, gravity_torque, izz_joint0
+from plant_model import arm, fk, gravity_torque, izz_joint0
 from sim_bridge import PlantError
 from sim_bridge.plant import Plant
 from sim_bridge.urdf import ArmParams, urdf_text
@@ -95,7 +95,7 @@ def test_gravity_torque_holds_pose(robot_cfg, payload):
     q = np.array([0.3, 0.4, -0.7])
     tol_rad = 1e-4
     with Plant(robot_cfg, payload_kg=payload, home=q) as pl:
-        tau = gravity_torque(pl.params, q)
+        tau = gravity_torque(arm(payload), q)
         for _ in range(500):
             pl.step(tau)
         drift = np.abs(pl.joint_positions() - q).max()
@@ -112,11 +112,11 @@ def test_joint0_torque_gives_tau_over_izz(robot_cfg, q, payload):
     """Constant tau0 (gravity held on joints 1, 2): alpha0 = tau0 / Izz(q) within 0.5 %."""
     tau0, n = 10.0, 100
     with Plant(robot_cfg, payload_kg=payload, home=q) as pl:
-        g = gravity_torque(pl.params, q)
+        g = gravity_torque(arm(payload), q)
         for _ in range(n):
             pl.step([tau0, g[1], g[2]])
         alpha = pl.joint_velocities()[0] / pl.sim_time_s
-        expected = tau0 / izz_joint0(pl.params, q)
+        expected = tau0 / izz_joint0(arm(payload), q)
         assert alpha == pytest.approx(expected, rel=5e-3), (alpha, expected)
         assert np.abs(pl.joint_positions()[1:] - q[1:]).max() < 1e-3
 
@@ -124,7 +124,7 @@ def test_joint0_torque_gives_tau_over_izz(robot_cfg, q, payload):
 def test_torque_clamped_to_effort_limit(robot_cfg):
     q = [0.0, 0.0, 0.0]
     with Plant(robot_cfg, home=q) as pl:
-        g = gravity_torque(pl.params, q)
+        g = gravity_torque(arm(), q)
         pl.step([1e6, g[1], g[2]])
         assert pl.applied_torques[0] == 3000.0
         pl.step([float("nan"), g[1], g[2]])
