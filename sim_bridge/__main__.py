@@ -102,6 +102,16 @@ def _run(args) -> int:
         stop.set()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    # SIGUSR1 starts a measuring window (benchmarks): the counters are noted
+    # and the lateness histogram emptied, at the next tick boundary.
+    mark = threading.Event()
+    old[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, lambda *_: mark.set())
+
+    def on_tick(_plant, stats):
+        if mark.is_set():
+            mark.clear()
+            stats.mark_now()
+
     mode = "realtime" if not args.lockstep else "lockstep" if args.rtf is None else f"paced(rtf={args.rtf:g})"
     port = f":{args.port or config.bus().get('udp_port', 43113)}" if interface == "udp_multicast" else ""
     print(f"armhil-plant: mode={mode} bus={interface}:{channel}{port} node={node} "
@@ -113,7 +123,7 @@ def _run(args) -> int:
                            duration_s=args.duration,
                            ee_divider=int(rates["plant_ee_divider"]),
                            status_divider=max(1, round(rates["control_hz"] / rates["status_hz"])),
-                           stop=stop,
+                           stop=stop, on_tick=on_tick if args.stats_json else None,
                            resend_timeout_s=args.resend_timeout, torque_timeout_s=args.torque_timeout,
                            faults=fault_spec if fault_spec.any else None)
     finally:

@@ -63,14 +63,21 @@ restart) are applied per tick in run time (ticks since start * dt).
 
 from __future__ import annotations
 
+import gc
+import select
+import socket
 import threading
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
 import can
+from can.interfaces.udp_multicast import UdpMulticastBus
+from can.interfaces.udp_multicast.utils import unpack_message as _pycan_unpack
 
+from armproto import codec as fastcodec
 from armproto import dbc as protocol
+from armproto import hotpath, pycan_wire
 from armproto.ticks import TICK_MOD
 
 from .faults import FaultCounters, FaultSpec, FaultyBus, PlantFaults
@@ -103,23 +110,65 @@ class BridgeStats:
     torque_timeouts: int = 0       # real time: times the command stream went silent
     brake_ticks: int = 0           # ticks stepped with the brake on
     send_errors: int = 0           # bus.send failures (the loop carries on)
+    undecodable: int = 0           # datagrams that are no CAN frame python-can accepts
     wall_s: float = 0.0            # wall time of the run
+    t_end: float = 0.0             # time.monotonic() when it ended
+    progress: list = field(default_factory=list)   # [time.monotonic(), ticks], every ~0.25 s
+    mark: dict = field(default_factory=dict)       # the counters when mark_now() was last called
+    missed_at: list = field(default_factory=list)  # [time.monotonic(), us late] of the first 200
+                                                   # ticks > a period late (since the mark)
     extra: dict = field(default_factory=dict)
+    #: real time and paced: how late each tick started after its slot, 1 us
+    #: bins (the last one open-ended); as_dict() gives it as {us: ticks}.
+    lateness_hist: list = field(default_factory=lambda: [0] * LATENESS_BINS, repr=False)
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        hist, self.lateness_hist = self.lateness_hist, []
+        try:
+            d = asdict(self)
+        finally:
+            self.lateness_hist = hist
+        del d["lateness_hist"]
+        d["lateness_us"] = {i: n for i, n in enumerate(hist) if n}
+        return d
+
+    def mark_now(self) -> None:
+        """Start a measuring window: note the counters (mark) and empty the
+        lateness histogram (a benchmark's SIGUSR1, sim_bridge.__main__)."""
+        self.mark = {"t": time.monotonic(), "ticks": self.ticks, "overruns": self.overruns,
+                     "resyncs": self.resyncs, "encoder_sent": self.encoder_sent,
+                     "ee_sent": self.ee_sent, "status_sent": self.status_sent,
+                     "torque_rx": self.torque_rx}
+        self.lateness_hist = [0] * LATENESS_BINS
+        self.missed_at = []
+
+
+LATENESS_BINS = 20000
 
 
 class _Codec:
-    """The three frames of the plant, encoded/decoded with cantools from the DBC."""
+    """The plant's four frames, as (arbitration id, payload): armproto.codec's
+    precomputed codecs, equal to cantools' byte for byte and value for value
+    (tests/protocol/test_codec.py); cantools itself with ARMHIL_OLD_PATHS=codec."""
 
     def __init__(self, node: int) -> None:
         db = protocol.db()
         self.node = node
-        self.enc_msg = db.get_message_by_name("ENCODER_FEEDBACK")
-        self.ee_msg = db.get_message_by_name("PLANT_EE")
-        self.tq_msg = db.get_message_by_name("TORQUE_SETPOINT")
-        self.st_msg = db.get_message_by_name("PLANT_STATUS")
+        slow = hotpath.old("codec")
+
+        def enc(name):
+            fast = None if slow else fastcodec.for_message(name)
+            if fast is not None:
+                return fast.encode
+            m = db.get_message_by_name(name)
+            return lambda values: m.encode(values, scaling=True, strict=False)
+
+        tq = db.get_message_by_name("TORQUE_SETPOINT")
+        fast_tq = None if slow else fastcodec.for_message("TORQUE_SETPOINT")
+        self._tq_decode = (fast_tq.decode if fast_tq is not None else
+                           lambda data: tq.decode(bytes(data), decode_choices=False, scaling=True))
+        self.tq_len = tq.length
+        self._enc, self._ee, self._st = enc("ENCODER_FEEDBACK"), enc("PLANT_EE"), enc("PLANT_STATUS")
         self.st_id = protocol.frame_id("PLANT_STATUS", node)
         self.modes = protocol.codes("PLANT_STATUS", "PL_MODE")
         self.enc_id = protocol.frame_id("ENCODER_FEEDBACK", node)
@@ -128,34 +177,125 @@ class _Codec:
 
     # Values are clamped into the DBC's ranges here, so cantools' per-signal
     # range check (strict=True, a third of the encode time) is not needed.
-    def encoder(self, tick: int, q) -> can.Message:
-        data = self.enc_msg.encode({"ENC_TICK": tick, "ENC_Q0": _clamp(q[0], Q_MIN_RAD, Q_MAX_RAD),
-                                    "ENC_Q1": _clamp(q[1], Q_MIN_RAD, Q_MAX_RAD),
-                                    "ENC_Q2": _clamp(q[2], Q_MIN_RAD, Q_MAX_RAD)},
-                                   scaling=True, strict=False)
-        return can.Message(arbitration_id=self.enc_id, data=data, is_extended_id=False)
+    def encoder(self, tick: int, q) -> tuple[int, bytes]:
+        return self.enc_id, self._enc({"ENC_TICK": tick, "ENC_Q0": _clamp(q[0], Q_MIN_RAD, Q_MAX_RAD),
+                                       "ENC_Q1": _clamp(q[1], Q_MIN_RAD, Q_MAX_RAD),
+                                       "ENC_Q2": _clamp(q[2], Q_MIN_RAD, Q_MAX_RAD)})
 
-    def ee(self, seq: int, xyz) -> can.Message:
-        data = self.ee_msg.encode({"EE_X": _clamp(xyz[0], EE_MIN_M, EE_MAX_M),
-                                   "EE_Y": _clamp(xyz[1], EE_MIN_M, EE_MAX_M),
-                                   "EE_Z": _clamp(xyz[2], EE_MIN_M, EE_MAX_M), "EE_SEQ": seq},
-                                  scaling=True, strict=False)
-        return can.Message(arbitration_id=self.ee_id, data=data, is_extended_id=False)
+    def ee(self, seq: int, xyz) -> tuple[int, bytes]:
+        return self.ee_id, self._ee({"EE_X": _clamp(xyz[0], EE_MIN_M, EE_MAX_M),
+                                     "EE_Y": _clamp(xyz[1], EE_MIN_M, EE_MAX_M),
+                                     "EE_Z": _clamp(xyz[2], EE_MIN_M, EE_MAX_M), "EE_SEQ": seq})
 
     def status(self, mode: str, rtf: float, late: int, slips: int, age_max: int,
-               resends: int) -> can.Message:
-        data = self.st_msg.encode({"PL_MODE": self.modes[mode], "PL_RTF": _clamp(rtf, 0.0, 65.535),
-                                   "PL_LATE": late % 65536, "PL_SLIPS": slips % 256,
-                                   "PL_TORQUE_AGE_MAX": min(age_max, 255),
-                                   "PL_RESENDS": resends % 256}, scaling=True, strict=False)
-        return can.Message(arbitration_id=self.st_id, data=data, is_extended_id=False)
+               resends: int) -> tuple[int, bytes]:
+        return self.st_id, self._st({"PL_MODE": self.modes[mode], "PL_RTF": _clamp(rtf, 0.0, 65.535),
+                                     "PL_LATE": late % 65536, "PL_SLIPS": slips % 256,
+                                     "PL_TORQUE_AGE_MAX": min(age_max, 255),
+                                     "PL_RESENDS": resends % 256})
 
-    def torque(self, msg: can.Message) -> dict | None:
-        """Signals of a TORQUE_SETPOINT for our node, or None for any other frame."""
-        if (msg.arbitration_id != self.tq_id or msg.is_extended_id or msg.is_remote_frame
-                or msg.is_error_frame or len(msg.data) != self.tq_msg.length):
+    def torque(self, frame: tuple) -> dict | None:
+        """Signals of a TORQUE_SETPOINT for our node, or None for any other
+        frame (arbitration id, not a plain standard data frame, payload)."""
+        fid, odd, data = frame
+        if fid != self.tq_id or odd or len(data) != self.tq_len:
             return None
-        return self.tq_msg.decode(bytes(msg.data), decode_choices=False, scaling=True)
+        return self._tq_decode(data)
+
+
+class _BusPort:
+    """Frames through python-can's bus.send/bus.recv: any interface, and the
+    fault-injecting wrapper."""
+
+    def __init__(self, bus) -> None:
+        self.bus = bus
+        self.undecodable = 0
+
+    def send(self, fid: int, data: bytes) -> None:
+        self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+
+    def recv(self, timeout_s: float) -> tuple | None:
+        msg = self.bus.recv(timeout=timeout_s)
+        if msg is None:
+            return None
+        return (msg.arbitration_id, msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame,
+                msg.data)
+
+    def close(self) -> None:
+        pass
+
+
+class _UdpPort:
+    """python-can's own udp_multicast socket (bound, joined, TTL and loop set
+    by python-can), spoken directly. Why: python-can's per-frame path
+    (select, recvmsg and its timestamp, a msgpack dict, can.Message with
+    checks) was a third of the plant's time, and every process gets every
+    frame of the bus. Instead:
+      - a kernel BPF filter (armproto.pycan_wire) keeps only this node's
+        TORQUE_SETPOINT frames (and anything it cannot read): our own
+        encoder frames, the firmware's traces and the host's traffic no
+        longer wake the plant;
+      - a datagram waiting is read without a select();
+      - armproto.pycan_wire packs and unpacks python-can's exact bytes
+        (tests/protocol/test_pycan_wire.py), falling back to python-can's
+        unpack_message for anything unusual.
+    The filter is removed when the bridge returns (the bus is the caller's)."""
+
+    def __init__(self, bus, tq_id: int) -> None:
+        mc = bus._multicast
+        self.sock: socket.socket = mc._socket
+        self.dest = mc._send_destination
+        self.max_buffer = mc.max_buffer
+        self.undecodable = 0
+        self.filtered = False
+        if not hotpath.old("plant_filter"):
+            pycan_wire.attach_filter(self.sock, pycan_wire.id_filter_program([(tq_id, 0x7FF)]))
+            self.filtered = True
+
+    def send(self, fid: int, data: bytes) -> None:
+        try:
+            self.sock.sendto(pycan_wire.pack(fid, data), self.dest)
+        except OSError as e:
+            raise can.CanOperationError(f"failed to send via socket: {e}") from e
+
+    def recv(self, timeout_s: float, _dontwait=socket.MSG_DONTWAIT) -> tuple | None:
+        sock = self.sock
+        try:
+            d = sock.recv(self.max_buffer, _dontwait)
+        except BlockingIOError:
+            if timeout_s <= 0 or not select.select((sock,), (), (), timeout_s)[0]:
+                return None
+            try:
+                d = sock.recv(self.max_buffer, _dontwait)
+            except BlockingIOError:
+                return None
+        f = pycan_wire.unpack(d)
+        if f is not None:
+            return f
+        try:
+            m = _pycan_unpack(d, check=True)
+        except Exception:  # python-can would raise CanOperationError: count it, carry on
+            self.undecodable += 1
+            return (-1, True, b"")
+        return (m.arbitration_id, m.is_extended_id or m.is_remote_frame or m.is_error_frame
+                or m.is_fd, m.data)
+
+    def close(self) -> None:
+        if self.filtered:
+            pycan_wire.detach_filter(self.sock)
+
+
+#: Real time: the plant sleeps to REALTIME_SPIN_S before each deadline and
+#: polls the clock for the rest. A sleeping CPU takes ~50-200 us to wake here
+#: (in a VM, a halted vCPU); polling the last 100 us took the plant's jitter
+#: p99 from ~230 to ~110 us for ~4 % more of a core (make bench, realtime).
+REALTIME_SPIN_S = 100e-6
+
+
+def _port(bus, codec: _Codec):
+    if not isinstance(bus, UdpMulticastBus) or hotpath.old("plant_socket"):
+        return _BusPort(bus)
+    return _UdpPort(bus, codec.tq_id)
 
 
 def _clamp(x, lo: float, hi: float) -> float:
@@ -193,6 +333,14 @@ def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool =
     if faults is not None and faults.stop_encoder and lockstep:
         raise ValueError("stop_encoder needs real-time mode: in lockstep nothing would advance")
     mode = "realtime" if not lockstep else "lockstep" if rtf is None else "paced"
+    timed = mode != "lockstep" and not hotpath.old("plant_gc")
+    if timed:
+        # A full collection walks every object the process holds (PyBullet's,
+        # numpy's, cantools' database: tens of milliseconds): long enough to
+        # miss ticks. The loop's own garbage is acyclic and freed by reference
+        # counting, so move what exists now out of the collector's way.
+        gc.collect()
+        gc.freeze()
     loop = _Loop(bus, plant, node, ee_divider, status_divider, stop or threading.Event(),
                  duration_s, faults, on_tick, mode)
     t_start = time.monotonic()
@@ -204,7 +352,12 @@ def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool =
             lag = plant.dt_s if max_lag_s is None else max_lag_s
             loop.realtime(torque_timeout_s, lag, brake_until_first_torque)
     finally:
-        loop.stats.wall_s = time.monotonic() - t_start
+        if timed:
+            gc.unfreeze()
+        loop.port.close()
+        loop.stats.undecodable = loop.port.undecodable
+        loop.stats.t_end = time.monotonic()
+        loop.stats.wall_s = loop.stats.t_end - t_start
         if faults is not None:
             loop.stats.extra["faults"] = loop.fault_counters.as_dict()
     return loop.stats
@@ -227,7 +380,11 @@ class _Schedule:
     def check(self, k: int, now: float) -> None:
         """Count tick k late if it started more than a period after its slot."""
         behind = now - self.slot(k)
+        i = int(behind * 1e6)
+        self.stats.lateness_hist[0 if i < 0 else i if i < LATENESS_BINS else LATENESS_BINS - 1] += 1
         if behind > self.period:
+            if len(self.stats.missed_at) < 200:
+                self.stats.missed_at.append([round(now, 6), i])
             self.stats.overruns += 1
             if behind > self.max_lag:
                 self.stats.resyncs += 1
@@ -252,10 +409,12 @@ class _Loop:
         if faults is not None and faults.any:
             self.pf = PlantFaults(faults, self.fault_counters)
         self.bus = bus
+        self.port = _port(bus, self.codec)
         self.tick = 0
         self.ee_seq = 0
         self.age_max = 0                 # this heartbeat period's oldest torque (real time)
-        self.status_wall = time.monotonic()
+        self.status_wall = self.t_start = self.progress_wall = time.monotonic()
+        self.sched: _Schedule | None = None
 
     # -- helpers ---------------------------------------------------------------------------
     def running(self) -> bool:
@@ -265,16 +424,16 @@ class _Loop:
     def run_t(self) -> float:
         return self.stats.ticks * self.plant.dt_s
 
-    def _send(self, msg: can.Message) -> bool:
+    def _send(self, frame: tuple[int, bytes]) -> bool:
         try:
-            self.bus.send(msg)
+            self.port.send(*frame)
             return True
         except can.CanError:
             self.stats.send_errors += 1
             return False
 
     def send_encoder(self) -> None:
-        q = self.plant.joint_positions()
+        q = self.plant.joint_angles()
         if self.pf is not None:
             q = self.pf.encoder_q(self.run_t, q)
             if q is None:
@@ -312,6 +471,9 @@ class _Loop:
                                             self.age_max, st.resends)):
                 st.status_sent += 1
             self.age_max = 0
+            if now - self.progress_wall >= 0.25:
+                self.progress_wall = now
+                st.progress.append([round(now, 6), st.ticks])
         if self.on_tick is not None:
             self.on_tick(self.plant, self.stats)
 
@@ -324,7 +486,7 @@ class _Loop:
             return False
         end = time.monotonic() + gap
         while time.monotonic() < end and not self.stop.is_set():
-            self.bus.recv(timeout=min(0.05, max(0.0, end - time.monotonic())))  # frames into the void
+            self.port.recv(min(0.05, max(0.0, end - time.monotonic())))  # frames into the void
         self.plant.reset()
         self.tick, self.ee_seq = 0, 0
         return True
@@ -333,7 +495,7 @@ class _Loop:
     def lockstep(self, resend_timeout_s: float, startup_resend_s: float,
                  rtf: float | None, max_lag_s: float) -> None:
         stats, codec = self.stats, self.codec
-        sched = None if rtf is None else _Schedule(self.plant.dt_s / rtf, max_lag_s, stats)
+        sched = self.sched = None if rtf is None else _Schedule(self.plant.dt_s / rtf, max_lag_s, stats)
         answered = False
         self.send_encoder()
         last_tx = time.monotonic()
@@ -346,10 +508,10 @@ class _Loop:
                 if answered:
                     stats.resends += 1
                 continue
-            msg = self.bus.recv(timeout=min(remaining, 0.1))  # 0.1 s: stop stays responsive
-            if msg is None:
+            frame = self.port.recv(min(remaining, 0.1))  # 0.1 s: stop stays responsive
+            if frame is None:
                 continue
-            sig = codec.torque(msg)
+            sig = codec.torque(frame)
             if sig is None:
                 continue
             stats.torque_rx += 1
@@ -383,22 +545,34 @@ class _Loop:
         tq_tick = None              # TQ_TICK of the torque in force
         last_rx = None              # monotonic time of the last torque frame
         timed_out = False           # becomes True when an established stream stops
+        # python-can's path (and fault injection, which sends delayed frames
+        # from inside recv) keeps waiting on the bus
+        sleep_first = isinstance(self.port, _UdpPort) and not hotpath.old("plant_rt_wait")
         self.send_encoder()
-        sched = _Schedule(dt, max_lag_s, stats)
+        sched = self.sched = _Schedule(dt, max_lag_s, stats)
         k = 0                       # ticks since the schedule's start
         while self.running():
             deadline = sched.slot(k + 1)
+            if sleep_first:
+                # Our own socket: sleep to (just before) the deadline, then
+                # take what came meanwhile (latest wins below) -- one wake-up
+                # a tick instead of one more for each torque frame.
+                ahead = deadline - time.monotonic() - REALTIME_SPIN_S
+                if ahead > 0:
+                    time.sleep(ahead)
+                while time.monotonic() < deadline:
+                    pass
             # Collect torque frames until this tick's deadline (latest wins).
             drained = 0
             while True:
                 remaining = deadline - time.monotonic()
-                msg = self.bus.recv(timeout=max(0.0, remaining))
-                if msg is None:
+                frame = self.port.recv(max(0.0, remaining))
+                if frame is None:
                     if remaining <= 0 or time.monotonic() >= deadline:
                         break
                     continue
                 drained += 1
-                sig = codec.torque(msg)
+                sig = codec.torque(frame)
                 if sig is not None:
                     stats.torque_rx += 1
                     tau, brake = _tau(sig)

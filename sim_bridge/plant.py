@@ -5,6 +5,7 @@ API (stable; other modules and tests rely on it)::
     plant = Plant(robot_cfg, payload_kg=None, home=None, gui=False)
     plant.step(torques_nm, brake=False)   # one physics tick of dt_s (1 ms)
     plant.joint_positions() -> np.ndarray (3,)   rad
+    plant.joint_angles() -> tuple of 3 floats    the same, without an array (the per-tick call)
     plant.joint_velocities() -> np.ndarray (3,)  rad/s
     plant.joint_state() -> (q, qdot)             both in one PyBullet call
     plant.ee_position() -> np.ndarray (3,)       m, base frame (the tip)
@@ -51,6 +52,7 @@ Physics choices:
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -58,6 +60,7 @@ from typing import Any, Sequence
 
 import numpy as np
 import pybullet as p  # prints "pybullet build time: ..." on stderr at import
+from armproto import hotpath
 from armproto.ticks import DT_S
 
 from . import PlantError
@@ -66,6 +69,8 @@ from .urdf import JOINT_NAMES, TIP_LINK, VELOCITY_LIMIT_RAD_S, ArmParams, urdf_t
 GRAVITY_M_S2 = 9.81
 #: Force of the motor that blocks a stalled joint (N*m): a mechanical stop.
 STALL_FORCE_NM = 1e6
+#: ARMHIL_OLD_PATHS=plant_numpy: the numpy version of step()'s torque clamp (benchmarks).
+_NUMPY_STEP = hotpath.old("plant_numpy")
 
 
 class Plant:
@@ -80,6 +85,7 @@ class Plant:
             home = robot_cfg.get("home", {}).get("q_rad", [0.0, 0.0, 0.0])
         self.home = self._check_q(home, "home")
         self._effort = np.asarray(self.params.effort_nm, dtype=float)
+        self._effort_list = [float(e) for e in self._effort]
 
         if gui:
             if not os.environ.get("DISPLAY"):
@@ -199,17 +205,39 @@ class Plant:
         if brake:
             self.applied_torques = np.zeros(3)
         else:
-            tau = np.asarray(torques, dtype=float).reshape(3)
-            tau = np.where(np.isfinite(tau), tau, 0.0)
-            tau = np.clip(tau, -self._effort, self._effort)
-            self.applied_torques = tau
+            if _NUMPY_STEP:
+                tau = np.asarray(torques, dtype=float).reshape(3)
+                tau = np.where(np.isfinite(tau), tau, 0.0)
+                forces = np.clip(tau, -self._effort, self._effort).tolist()
+            else:
+                forces = self._clamped(torques)
+            self.applied_torques = np.array(forces)
             if self._stalled:
-                tau = tau.copy()
-                tau[list(self._stalled)] = 0.0   # taken by the block, not by the link
+                for j in self._stalled:
+                    forces[j] = 0.0         # taken by the block, not by the link
             p.setJointMotorControlArray(self.body, self.joint_ids, p.TORQUE_CONTROL,
-                                        forces=tau.tolist(), physicsClientId=c)
+                                        forces=forces, physicsClientId=c)
         p.stepSimulation(physicsClientId=c)
         self.ticks += 1
+
+    def _clamped(self, torques) -> list[float]:
+        """Finite (else 0) and within the effort limits, as plain floats: the
+        same numbers np.clip gives, without four numpy calls a tick (a third
+        of step()'s time)."""
+        if type(torques) not in (list, tuple) or len(torques) != 3:
+            torques = np.asarray(torques, dtype=float).reshape(3).tolist()
+        out = []
+        for t, e in zip(torques, self._effort_list):
+            t = float(t)
+            if not math.isfinite(t):
+                t = 0.0
+            out.append(-e if t < -e else e if t > e else t)
+        return out
+
+    def joint_angles(self) -> tuple[float, float, float]:
+        """joint_positions() as a tuple of floats (one PyBullet call, no array)."""
+        st = p.getJointStates(self.body, self.joint_ids, physicsClientId=self._cid)
+        return st[0][0], st[1][0], st[2][0]
 
     def joint_positions(self) -> np.ndarray:
         st = p.getJointStates(self.body, self.joint_ids, physicsClientId=self._cid)

@@ -37,9 +37,9 @@ from pathlib import Path
 
 import can
 
-from armproto import ROOT, ArmhilError, config
+from armproto import ROOT, ArmhilError, config, hotpath
 from armproto.bus import link_spec, open_bus, resolve
-from armproto.dbc import decode
+from armproto.dbc import decode, frames
 from armproto.ticks import DT_S
 
 from .client import GoalWaiter, goal_frame, read_status, send_command
@@ -122,17 +122,23 @@ def plant_cmd(interface: str, channel: str, node: int, lockstep: bool,
 RT_PRIORITY = {"firmware": 20, "plant": 10}
 
 
-def _child_setup(name: str, realtime_sched: bool):
+def _child_setup(name: str, realtime_sched: bool, lockstep_cpu: int | None = None):
     """Runs in each child before exec: die with the parent; in real-time mode
     ask for SCHED_FIFO and a CPU of its own (2+ cores: firmware on the last,
     plant on the one before), silently keeping normal scheduling if refused
-    (the stack reports what it got, see Stack.scheduling)."""
+    (the stack reports what it got, see Stack.scheduling). In lockstep,
+    firmware and plant share lockstep_cpu (see Stack.lockstep_cpu)."""
     def setup():
         try:
             libc = ctypes.CDLL("libc.so.6", use_errno=True)
             libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG: no orphans
         except OSError:
             pass
+        if lockstep_cpu is not None:
+            try:
+                os.sched_setaffinity(0, {lockstep_cpu})
+            except OSError:
+                pass
         if realtime_sched:
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY[name]))
@@ -182,6 +188,23 @@ class Stack:
             return "realtime"
         return "lockstep" if self.rtf is None else f"paced lockstep at real-time factor {self.rtf:g}"
 
+    @property
+    def lockstep_cpu(self) -> int | None:
+        """Lockstep: the CPU firmware and plant share, or None (one CPU, or
+        ARMHIL_OLD_PATHS=affinity). The two only ever run in turn (encoder
+        frame, step, torque frame, step), so on one CPU each hands over to
+        the other by a local wake-up; on two, every hand-over wakes an idle
+        CPU (an inter-processor interrupt and, in a VM, an exit), which cost
+        more than the work itself (make bench-ablation: old affinity). The
+        host, and the other CPUs, stay free for tracing. Arms on one bus
+        (node ids) take the CPUs in turn from the last."""
+        if not self.lockstep or hotpath.old("affinity"):
+            return None
+        cpus = sorted(os.sched_getaffinity(0))
+        if len(cpus) < 2:
+            return None
+        return cpus[-1 - (max(self.node, 1) - 1) % len(cpus)]
+
     def scheduling(self) -> dict[str, str]:
         """How each running child is scheduled, as the kernel says."""
         out = {}
@@ -220,7 +243,8 @@ class Stack:
             log = open(self.log_dir / f"{name}.log", "w")
             self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                                 stdin=subprocess.DEVNULL,
-                                                preexec_fn=_child_setup(name, self.realtime_sched))
+                                                preexec_fn=_child_setup(name, self.realtime_sched,
+                                                                        self.lockstep_cpu))
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.check_alive()
@@ -390,19 +414,14 @@ def _monitor(stack: Stack, bus, recorder, reporter: EventReporter, stop: dict,
     """Pump the bus until stop: trace every frame, say every event."""
     last_check = 0.0
     while not stop["now"]:
-        rx = bus.recv(timeout=0.2)
+        for d in frames(bus, stack.node, 0.2):    # armproto's batched reader
+            recorder.feed(*d)
+            for line in reporter.feed(*d):
+                say(line, flush=True)
         now = time.monotonic()
         if now - last_check > 1.0:
             stack.check_alive()
             last_check = now
-        if rx is None:
-            continue
-        d = decode(rx, stack.node)
-        if d is None:
-            continue
-        recorder.feed(*d)
-        for line in reporter.feed(*d):
-            say(line, flush=True)
 
 
 def cmd_run(args) -> int:

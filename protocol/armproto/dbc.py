@@ -81,15 +81,35 @@ def decode(msg: can.Message, node: int | None = None) -> tuple[str, dict] | None
     """
     if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
         return None
-    if node is not None and (msg.arbitration_id & NODE_MASK) != node:
+    return decode_fields(msg.arbitration_id, msg.data, node)
+
+
+def decode_fields(fid: int, data, node: int | None = None) -> tuple[str, dict] | None:
+    """decode() of a standard-id data frame given as its id and payload."""
+    if node is not None and (fid & NODE_MASK) != node:
         return None
-    try:
-        m = db().get_message_by_frame_id(msg.arbitration_id & ~NODE_MASK)
-    except KeyError:
+    entry = _by_base_id().get(fid & ~NODE_MASK)
+    if entry is None:
         return None
-    if len(msg.data) != m.length:
+    name, length, fast = entry
+    if len(data) != length:
         return None
-    return m.name, m.decode(bytes(msg.data), decode_choices=False, scaling=True)
+    if fast is not None:
+        return name, fast(data)
+    return name, db().get_message_by_name(name).decode(bytes(data), decode_choices=False,
+                                                       scaling=True)
+
+
+@lru_cache(maxsize=1)
+def _by_base_id() -> dict:
+    """base id -> (name, length, fast decoder or None): armproto.codec's
+    precomputed decoder where it covers the message (equal to cantools'
+    answer, tests/protocol/test_codec.py), cantools for the rest."""
+    from . import codec, hotpath
+
+    slow = hotpath.old("codec")
+    return {fid: (name, length, None if (c is None or slow) else c.decode)
+            for fid, (name, length, c) in codec.by_base_id().items()}
 
 
 def frames(bus: can.BusABC, node: int | None, timeout_s: float,
@@ -97,6 +117,16 @@ def frames(bus: can.BusABC, node: int | None, timeout_s: float,
     """The decoded frames of `node` (see decode) as they arrive, until
     timeout_s of wall time has passed."""
     deadline = time.monotonic() + timeout_s
+    batch = getattr(bus, "recv_frames", None)
+    if batch is not None and not getattr(bus, "filters", None):
+        # armproto.bus.FastUdpMulticastBus: whatever the socket holds, read in
+        # one go and decoded without a can.Message each (same frames, same
+        # values: tests/protocol/test_pycan_wire.py)
+        while (left := deadline - time.monotonic()) > 0:
+            for fid, odd, data in batch(min(poll_s, left)):
+                if not odd and (d := decode_fields(fid, data, node)) is not None:
+                    yield d
+        return
     while (left := deadline - time.monotonic()) > 0:
         rx = bus.recv(timeout=min(poll_s, left))
         if rx is not None and (d := decode(rx, node)) is not None:

@@ -184,13 +184,18 @@ def test_encoder_codec_clamps_and_quantises():
     from armproto import dbc as protocol
     from sim_bridge.bridge import _Codec
 
+    import can
+
+    def message(frame):          # the codec gives (arbitration id, payload)
+        return can.Message(arbitration_id=frame[0], data=frame[1], is_extended_id=False)
+
     codec = _Codec(1)
-    msg = codec.encoder(127, [5.0, -4.5, 0.123456])
+    msg = message(codec.encoder(127, [5.0, -4.5, 0.123456]))
     name, s = protocol.decode(msg, 1)
     assert name == "ENCODER_FEEDBACK" and msg.arbitration_id == 0x11
     assert s["ENC_TICK"] == 127
     assert s["ENC_Q0"] == pytest.approx(3.99998474121) and s["ENC_Q1"] == -4.0
     assert s["ENC_Q2"] == pytest.approx(0.123456, abs=2 ** -17)
-    name, s = protocol.decode(codec.ee(15, [1.23456, -0.5, 9.0]), 1)
+    name, s = protocol.decode(message(codec.ee(15, [1.23456, -0.5, 9.0])), 1)
     assert name == "PLANT_EE" and s["EE_SEQ"] == 15
     assert s["EE_X"] == pytest.approx(1.23456, abs=1e-5) and s["EE_Z"] == pytest.approx(5.24287)

@@ -137,6 +137,26 @@ int fw_link_send(fw_can_link_t *link, const fw_can_frame_t *frame)
     return link->ops->send(link->impl, frame);
 }
 
+size_t fw_link_send_many(fw_can_link_t *link, const fw_can_frame_t *frames, size_t n)
+{
+    if (link == NULL || (frames == NULL && n > 0u)) return n;
+    if (link->ops->send_many != NULL) return link->ops->send_many(link->impl, frames, n);
+    size_t failed = 0;
+    for (size_t k = 0; k < n; k++) {
+        if (link->ops->send(link->impl, &frames[k]) != 0) failed++;
+    }
+    return failed;
+}
+
+int fw_link_set_filter(fw_can_link_t *link, const fw_link_filter_t *filters, size_t n)
+{
+    if (link == NULL || (filters == NULL && n > 0u) || n > FW_LINK_MAX_FILTERS) return -EINVAL;
+    for (size_t k = 0; k < n; k++) {
+        if (filters[k].id > 0x7FFu || filters[k].mask > 0x7FFu) return -EINVAL;
+    }
+    return link->ops->set_filter(link->impl, filters, n);
+}
+
 int fw_link_recv(fw_can_link_t *link, fw_can_frame_t *frame, int64_t timeout_us)
 {
     if (link == NULL || frame == NULL) return -EINVAL;
@@ -156,6 +176,22 @@ void fw_link_close(fw_can_link_t *link)
 }
 
 /* ------------------------------------------------------ shared helpers */
+
+bool fw_port_old_path(const char *name)
+{
+    const char *env = getenv("ARMHIL_OLD_PATHS");
+    if (env == NULL || name == NULL) return false;
+    const size_t len = strlen(name);
+    for (const char *p = env; *p != '\0';) {
+        const char *end = strchr(p, ',');
+        const size_t n = end ? (size_t)(end - p) : strlen(p);
+        if ((n == len && strncmp(p, name, n) == 0) || (n == 3u && strncmp(p, "all", 3) == 0))
+            return true;
+        if (end == NULL) break;
+        p = end + 1;
+    }
+    return false;
+}
 
 int64_t fw_link_now_us(void)
 {

@@ -44,6 +44,34 @@ fw_can_link_t *fw_link_open(const char *spec, bool allow_real_network,
  * without CAN FD, else the socket's errno (-ENOBUFS: TX queue full). */
 int fw_link_send(fw_can_link_t *link, const fw_can_frame_t *frame);
 
+/* Sends frames[0..n) in order, in as few system calls as the back-end can
+ * (udp_multicast: one sendmmsg). Returns how many could not be sent (0: all
+ * sent); a frame the bus cannot carry is skipped as fw_link_send would refuse
+ * it, and the rest are still sent. */
+size_t fw_link_send_many(fw_can_link_t *link, const fw_can_frame_t *frames, size_t n);
+
+/* Receive filter with SocketCAN's meaning (CAN_RAW_FILTER): a frame is
+ * delivered when (frame id & mask) == (id & mask) for one of the n filters,
+ * whatever its flags (an extended or remote frame on a matching id still
+ * arrives, so the caller can count it). Standard-id bits only (id, mask <=
+ * 0x7FF). n == 0 removes the filter (everything arrives).
+ *   socketcan      CAN_RAW_FILTER on the socket.
+ *   udp_multicast  a kernel BPF prefilter on the receive socket: it drops
+ *                  datagrams with python-can's exact classical-frame layout
+ *                  and a standard id no filter matches; anything it cannot
+ *                  read (other layouts, extended ids, garbage) still arrives
+ *                  and is decoded (and rejected) in user space as before.
+ *                  The same program also drops our own datagrams in the
+ *                  kernel, whether or not a filter is set (see can_udpmc.c).
+ * Returns 0 or a negative errno (-EINVAL for n > FW_LINK_MAX_FILTERS or a
+ * mask/id beyond 11 bits). */
+#define FW_LINK_MAX_FILTERS 8
+typedef struct {
+    uint32_t id;
+    uint32_t mask;
+} fw_link_filter_t;
+int fw_link_set_filter(fw_can_link_t *link, const fw_link_filter_t *filters, size_t n);
+
 /* Waits up to timeout_us (0: poll, <0: forever).
  * Returns 1 with a frame, 0 on timeout, -EBADMSG for a datagram/frame that
  * could not be decoded (counted by the caller), other negative errno on error.
@@ -65,6 +93,9 @@ void fw_link_close(fw_can_link_t *link);
 typedef struct {
     const char *name;                                   /* "socketcan", ... */
     int  (*send)(void *impl, const fw_can_frame_t *frame);
+    /* optional (NULL: one send per frame); returns the frames not sent */
+    size_t (*send_many)(void *impl, const fw_can_frame_t *frames, size_t n);
+    int  (*set_filter)(void *impl, const fw_link_filter_t *filters, size_t n);
     int  (*recv)(void *impl, fw_can_frame_t *frame, int64_t timeout_us);
     int  (*fd)(const void *impl);
     void (*close)(void *impl);
@@ -85,6 +116,12 @@ void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_netwo
 /* Waits until fd is readable or the CLOCK_MONOTONIC deadline_us passes
  * (deadline_us < 0: forever). 1 readable, 0 timed out, negative errno. */
 int fw_link_wait_readable(int fd, int64_t deadline_us);
+
+/* Benchmarks only: is `name` one of the comma-separated names in
+ * ARMHIL_OLD_PATHS (or "all")? Each optimisation of the port keeps its old
+ * path selectable so its gain can be measured side by side (the list of
+ * names: protocol/armproto/hotpath.py). */
+bool fw_port_old_path(const char *name);
 
 /* CLOCK_MONOTONIC in microseconds. */
 int64_t fw_link_now_us(void);

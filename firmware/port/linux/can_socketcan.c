@@ -145,6 +145,28 @@ static int socketcan_recv(void *impl, fw_can_frame_t *f, int64_t timeout_us)
     return 1;
 }
 
+/* CAN_RAW_FILTER: the mask leaves out CAN_EFF_FLAG/CAN_RTR_FLAG, so extended
+ * and remote frames on a matching id arrive too (the core counts them). n == 0
+ * restores the default filter (everything). */
+static int socketcan_set_filter(void *impl, const fw_link_filter_t *filters, size_t n)
+{
+    socketcan_t *s = impl;
+    struct can_filter cf[FW_LINK_MAX_FILTERS];
+    if (n == 0u) {
+        cf[0].can_id = 0u;
+        cf[0].can_mask = 0u;
+        n = 1u;
+    } else {
+        for (size_t k = 0; k < n; k++) {
+            cf[k].can_id = filters[k].id & filters[k].mask;
+            cf[k].can_mask = filters[k].mask;
+        }
+    }
+    if (setsockopt(s->fd, SOL_CAN_RAW, CAN_RAW_FILTER, cf, (socklen_t)(n * sizeof cf[0])) != 0)
+        return -errno;
+    return 0;
+}
+
 static int socketcan_fd(const void *impl)
 {
     const socketcan_t *s = impl;
@@ -154,6 +176,8 @@ static int socketcan_fd(const void *impl)
 const fw_link_ops_t fw_link_socketcan_ops = {
     .name = "socketcan",
     .send = socketcan_send,
+    .send_many = NULL,
+    .set_filter = socketcan_set_filter,
     .recv = socketcan_recv,
     .fd = socketcan_fd,
     .close = socketcan_close,

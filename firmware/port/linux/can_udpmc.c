@@ -21,6 +21,23 @@
  * address) and IP_MULTICAST_IF is 127.0.0.1 (tests/port checks that frames
  * stay off a link that comes up and takes the multicast route). With allow_real_network both follow the routing table, as
  * python-can's do, so the firmware reaches the same python-can processes.
+ *
+ * Speed (issue 11). udp_multicast has no id filter of its own: every socket
+ * on the port gets every datagram, our own included, and each one costs a
+ * wake-up and system calls. So:
+ *   - a classic BPF program on rx drops, in the kernel, our own datagrams
+ *     (by tx's source port; loopback mode only, where that port is ours
+ *     alone) and, once fw_link_set_filter() is called, datagrams that have
+ *     python-can's exact classical-frame layout (pycan_msgpack.h) and an id
+ *     no filter matches; whatever it cannot read passes and is decoded or
+ *     rejected in user space as before (protocol/armproto/pycan_wire.py
+ *     builds the same program for the Python side);
+ *   - datagrams are read by recvmmsg in batches into a ring, and after a
+ *     batch that emptied the socket the next receive waits (ppoll) at once
+ *     instead of trying a read that would fail;
+ *   - fw_link_send_many() sends a control step's frames with one sendmmsg.
+ * ARMHIL_OLD_PATHS=fw_filter / fw_mmsg (protocol/armproto/hotpath.py)
+ * switch these back to the plain path, for side-by-side benchmarks.
  */
 #include "can_link.h"
 #include "netguard.h"
@@ -28,6 +45,7 @@
 
 #include <arpa/inet.h>
 #include <errno.h>
+#include <linux/filter.h>
 #include <netinet/in.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -38,13 +56,142 @@
 
 /* python-can reads 4096 bytes at most; anything longer is not a frame. */
 #define UDPMC_RX_BUF 4096u
+/* Datagrams per recvmmsg / sendmmsg. */
+#define UDPMC_BATCH 16u
 
 typedef struct {
     int rx;
     int tx;
     struct sockaddr_in tx_local;   /* where our own datagrams come from */
-    uint8_t buf[UDPMC_RX_BUF + 1u];
+    bool loopback_only;            /* tx bound to 127.0.0.1: its port is ours alone */
+    bool old_filter, old_mmsg;     /* ARMHIL_OLD_PATHS (benchmarks) */
+    fw_link_filter_t filters[FW_LINK_MAX_FILTERS];
+    size_t n_filters;
+    /* receive ring, filled by one recvmmsg */
+    struct mmsghdr msgs[UDPMC_BATCH];
+    struct iovec iov[UDPMC_BATCH];
+    struct sockaddr_in from[UDPMC_BATCH];
+    unsigned head, count;
+    bool drained;                  /* the last read left the socket empty */
+    uint8_t buf[UDPMC_BATCH][UDPMC_RX_BUF + 1u];
 } udpmc_t;
+
+/* ---- the kernel filter (see the file comment) ------------------------------ */
+
+/* python-can's classical-frame layout (pycan_msgpack.h): a fixmap of 11,
+ * "timestamp" and a float64 marker, 8 bytes of time, the "arbitration_id" key,
+ * the id (fixint, 0xcc u8 or 0xcd u16), then "is_extended_id" (15 bytes) and
+ * its value. On a UDP socket the program sees the UDP header at offset 0. */
+#define UDP_HDR 8u
+#define ARB_KEY_AT 20u
+#define ARB_AT 35u
+#define BPF_MAX_INSNS 64u
+
+typedef struct {
+    struct sock_filter ins[BPF_MAX_INSNS];
+    unsigned n;
+    struct { unsigned at; int field; int label; } fix[BPF_MAX_INSNS];
+    unsigned n_fix;
+    unsigned label[8];
+} bpf_prog_t;
+
+enum { L_KEEP, L_DROP, L_MARKER, L_CC, L_MATCH };
+enum { F_JT, F_JF, F_K };
+
+static unsigned emit(bpf_prog_t *p, uint16_t code, uint32_t k)
+{
+    p->ins[p->n] = (struct sock_filter){ .code = code, .jt = 0, .jf = 0, .k = k };
+    return p->n++;
+}
+
+static void jump_to(bpf_prog_t *p, unsigned at, int field, int label)
+{
+    p->fix[p->n_fix].at = at;
+    p->fix[p->n_fix].field = field;
+    p->fix[p->n_fix].label = label;
+    p->n_fix++;
+}
+
+static void keep_unless_equal(bpf_prog_t *p, uint16_t size, uint32_t off, uint32_t value)
+{
+    emit(p, (uint16_t)(BPF_LD | size | BPF_ABS), UDP_HDR + off);
+    jump_to(p, emit(p, BPF_JMP | BPF_JEQ | BPF_K, value), F_JF, L_KEEP);
+}
+
+static uint32_t be32(const char *s)
+{
+    const uint8_t *b = (const uint8_t *)s;
+    return (uint32_t)b[0] << 24 | (uint32_t)b[1] << 16 | (uint32_t)b[2] << 8 | b[3];
+}
+
+/* Builds the program (the Python twin is pycan_wire.id_filter_program). */
+static int build_filter(const udpmc_t *u, bpf_prog_t *p)
+{
+    memset(p, 0, sizeof *p);
+    if (u->loopback_only) {
+        emit(p, BPF_LD | BPF_H | BPF_ABS, 0);                       /* UDP source port */
+        jump_to(p, emit(p, BPF_JMP | BPF_JEQ | BPF_K, ntohs(u->tx_local.sin_port)), F_JT, L_DROP);
+    }
+    if (u->n_filters > 0u) {
+        static const char head[] = "\x8b\xa9timestamp\xcb";                /* 12 bytes */
+        static const char key[] = "\xae" "arbitration_id";                 /* 15 bytes */
+        emit(p, BPF_LD | BPF_W | BPF_LEN, 0);
+        jump_to(p, emit(p, BPF_JMP | BPF_JGE | BPF_K, UDP_HDR + ARB_AT + 19u), F_JF, L_KEEP);
+        for (unsigned off = 0; off < 12u; off += 4u) keep_unless_equal(p, BPF_W, off, be32(head + off));
+        for (unsigned off = 0; off < 12u; off += 4u)
+            keep_unless_equal(p, BPF_W, ARB_KEY_AT + off, be32(key + off));
+        keep_unless_equal(p, BPF_W, ARB_KEY_AT + 11u, be32(key + 11));
+        emit(p, BPF_LD | BPF_B | BPF_ABS, UDP_HDR + ARB_AT);
+        jump_to(p, emit(p, BPF_JMP | BPF_JGE | BPF_K, 0x80u), F_JT, L_MARKER);
+        keep_unless_equal(p, BPF_B, ARB_AT + 1u + 15u, 0xC2u);       /* fixint: not extended */
+        emit(p, BPF_LD | BPF_B | BPF_ABS, UDP_HDR + ARB_AT);
+        jump_to(p, emit(p, BPF_JMP | BPF_JA, 0), F_K, L_MATCH);
+        p->label[L_MARKER] = emit(p, BPF_JMP | BPF_JEQ | BPF_K, 0xCCu);
+        jump_to(p, p->label[L_MARKER], F_JT, L_CC);
+        jump_to(p, emit(p, BPF_JMP | BPF_JEQ | BPF_K, 0xCDu), F_JF, L_KEEP);
+        keep_unless_equal(p, BPF_B, ARB_AT + 3u + 15u, 0xC2u);
+        emit(p, BPF_LD | BPF_H | BPF_ABS, UDP_HDR + ARB_AT + 1u);
+        jump_to(p, emit(p, BPF_JMP | BPF_JA, 0), F_K, L_MATCH);
+        p->label[L_CC] = emit(p, BPF_LD | BPF_B | BPF_ABS, UDP_HDR + ARB_AT + 2u + 15u);
+        jump_to(p, emit(p, BPF_JMP | BPF_JEQ | BPF_K, 0xC2u), F_JF, L_KEEP);
+        emit(p, BPF_LD | BPF_B | BPF_ABS, UDP_HDR + ARB_AT + 1u);
+        p->label[L_MATCH] = emit(p, BPF_MISC | BPF_TAX, 0);
+        for (size_t k = 0; k < u->n_filters; k++) {
+            emit(p, BPF_MISC | BPF_TXA, 0);
+            emit(p, BPF_ALU | BPF_AND | BPF_K, u->filters[k].mask);
+            jump_to(p, emit(p, BPF_JMP | BPF_JEQ | BPF_K, u->filters[k].id & u->filters[k].mask),
+                    F_JT, L_KEEP);
+        }
+    } else {
+        p->label[L_KEEP] = emit(p, BPF_RET | BPF_K, 0xFFFFFFFFu);
+    }
+    p->label[L_DROP] = emit(p, BPF_RET | BPF_K, 0u);
+    if (u->n_filters > 0u) p->label[L_KEEP] = emit(p, BPF_RET | BPF_K, 0xFFFFFFFFu);
+    for (unsigned i = 0; i < p->n_fix; i++) {
+        const unsigned at = p->fix[i].at, to = p->label[p->fix[i].label];
+        if (to <= at || to - at - 1u > 255u) return -EINVAL;
+        const uint8_t d = (uint8_t)(to - at - 1u);
+        if (p->fix[i].field == F_JT) p->ins[at].jt = d;
+        else if (p->fix[i].field == F_JF) p->ins[at].jf = d;
+        else p->ins[at].k = d;
+    }
+    return 0;
+}
+
+static int apply_filter(udpmc_t *u)
+{
+    if (u->old_filter) return 0;
+    if (!u->loopback_only && u->n_filters == 0u) {
+        int off = 0;   /* nothing to filter: remove a program set before, if any */
+        (void)setsockopt(u->rx, SOL_SOCKET, SO_DETACH_FILTER, &off, sizeof off);
+        return 0;
+    }
+    bpf_prog_t p;
+    int rc = build_filter(u, &p);
+    if (rc != 0) return rc;
+    struct sock_fprog fp = { .len = (unsigned short)p.n, .filter = p.ins };
+    return setsockopt(u->rx, SOL_SOCKET, SO_ATTACH_FILTER, &fp, sizeof fp) == 0 ? 0 : -errno;
+}
 
 static void udpmc_close(void *impl)
 {
@@ -130,7 +277,20 @@ void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_netwo
     socklen_t sl = sizeof u->tx_local;
     if (getsockname(u->tx, (struct sockaddr *)&u->tx_local, &sl) != 0)
         FAIL("udp_multicast: getsockname: %s", strerror(errno));
+    u->loopback_only = !allow_real_network;
+    u->old_filter = fw_port_old_path("fw_filter");
+    u->old_mmsg = fw_port_old_path("fw_mmsg");
+    int rc = apply_filter(u);
+    if (rc != 0) FAIL("udp_multicast: cannot attach the receive filter: %s", strerror(-rc));
     return u;
+}
+
+static int udpmc_set_filter(void *impl, const fw_link_filter_t *filters, size_t n)
+{
+    udpmc_t *u = impl;
+    for (size_t k = 0; k < n; k++) u->filters[k] = filters[k];
+    u->n_filters = n;
+    return apply_filter(u);
 }
 
 static int udpmc_send(void *impl, const fw_can_frame_t *frame)
@@ -151,20 +311,64 @@ static int udpmc_send(void *impl, const fw_can_frame_t *frame)
     return sent == n ? 0 : -EIO;
 }
 
+static size_t udpmc_send_many(void *impl, const fw_can_frame_t *frames, size_t n)
+{
+    udpmc_t *u = impl;
+    size_t failed = 0;
+    if (u->old_mmsg) {
+        for (size_t k = 0; k < n; k++) failed += udpmc_send(u, &frames[k]) != 0;
+        return failed;
+    }
+    uint8_t out[UDPMC_BATCH][FW_PYCAN_MAX_ENCODED];
+    struct iovec iov[UDPMC_BATCH];
+    struct mmsghdr mm[UDPMC_BATCH];
+    struct timespec now;
+    clock_gettime(CLOCK_REALTIME, &now);   /* python-can stamps with time.time() */
+    const double ts = (double)now.tv_sec + (double)now.tv_nsec * 1e-9;
+    size_t k = 0;
+    while (k < n) {
+        unsigned m = 0;
+        for (; k < n && m < UDPMC_BATCH; k++) {
+            int len = fw_pycan_encode(&frames[k], ts, out[m], sizeof out[m]);
+            if (len < 0) {
+                failed++;
+                continue;
+            }
+            iov[m] = (struct iovec){ .iov_base = out[m], .iov_len = (size_t)len };
+            memset(&mm[m], 0, sizeof mm[m]);
+            mm[m].msg_hdr.msg_iov = &iov[m];
+            mm[m].msg_hdr.msg_iovlen = 1;
+            m++;
+        }
+        unsigned done = 0;
+        while (done < m) {
+            int r = sendmmsg(u->tx, mm + done, m - done, 0);
+            if (r < 0) {
+                if (errno == EINTR) continue;
+                failed++;          /* this datagram failed: count it, send the rest */
+                done++;
+                continue;
+            }
+            done += (unsigned)r;
+        }
+    }
+    return failed;
+}
+
 static bool is_own(const udpmc_t *u, const struct sockaddr_in *from)
 {
     return from->sin_port == u->tx_local.sin_port &&
            from->sin_addr.s_addr == u->tx_local.sin_addr.s_addr;
 }
 
-static int udpmc_recv(void *impl, fw_can_frame_t *frame, int64_t timeout_us)
+/* One datagram at a time (ARMHIL_OLD_PATHS=fw_mmsg; the path before recvmmsg). */
+static int udpmc_recv_single(udpmc_t *u, fw_can_frame_t *frame, int64_t timeout_us)
 {
-    udpmc_t *u = impl;
     int64_t deadline = fw_link_deadline_us(timeout_us);
     for (;;) {
         struct sockaddr_in from;
         socklen_t fl = sizeof from;
-        ssize_t n = recvfrom(u->rx, u->buf, sizeof u->buf, MSG_DONTWAIT | MSG_TRUNC,
+        ssize_t n = recvfrom(u->rx, u->buf[0], sizeof u->buf[0], MSG_DONTWAIT | MSG_TRUNC,
                              (struct sockaddr *)&from, &fl);
         if (n < 0) {
             if (errno == EINTR) continue;
@@ -176,7 +380,61 @@ static int udpmc_recv(void *impl, fw_can_frame_t *frame, int64_t timeout_us)
         }
         if (fl >= sizeof from && from.sin_family == AF_INET && is_own(u, &from)) continue;
         if ((size_t)n > UDPMC_RX_BUF) return -EBADMSG;   /* MSG_TRUNC: real length */
-        return fw_pycan_decode(u->buf, (size_t)n, frame) == FW_PYCAN_OK ? 1 : -EBADMSG;
+        return fw_pycan_decode(u->buf[0], (size_t)n, frame) == FW_PYCAN_OK ? 1 : -EBADMSG;
+    }
+}
+
+/* Reads what the socket holds (up to UDPMC_BATCH) into the ring: the count,
+ * 0 if nothing was waiting, or a negative errno. */
+static int fill_ring(udpmc_t *u)
+{
+    for (unsigned k = 0; k < UDPMC_BATCH; k++) {
+        u->iov[k] = (struct iovec){ .iov_base = u->buf[k], .iov_len = sizeof u->buf[k] };
+        memset(&u->msgs[k], 0, sizeof u->msgs[k]);
+        u->msgs[k].msg_hdr.msg_name = &u->from[k];
+        u->msgs[k].msg_hdr.msg_namelen = sizeof u->from[k];
+        u->msgs[k].msg_hdr.msg_iov = &u->iov[k];
+        u->msgs[k].msg_hdr.msg_iovlen = 1;
+    }
+    for (;;) {
+        int n = recvmmsg(u->rx, u->msgs, UDPMC_BATCH, MSG_DONTWAIT | MSG_TRUNC, NULL);
+        if (n >= 0) {
+            u->head = 0;
+            u->count = (unsigned)n;
+            u->drained = n < (int)UDPMC_BATCH;
+            return n;
+        }
+        if (errno == EINTR) continue;
+        u->drained = true;
+        return errno == EAGAIN || errno == EWOULDBLOCK ? 0 : -errno;
+    }
+}
+
+static int udpmc_recv(void *impl, fw_can_frame_t *frame, int64_t timeout_us)
+{
+    udpmc_t *u = impl;
+    if (u->old_mmsg) return udpmc_recv_single(u, frame, timeout_us);
+    int64_t deadline = fw_link_deadline_us(timeout_us);
+    for (;;) {
+        while (u->count > 0u) {
+            const unsigned k = u->head++;
+            u->count--;
+            const struct msghdr *h = &u->msgs[k].msg_hdr;
+            if (h->msg_namelen >= sizeof u->from[k] && u->from[k].sin_family == AF_INET &&
+                is_own(u, &u->from[k]))
+                continue;
+            if (u->msgs[k].msg_len > UDPMC_RX_BUF) return -EBADMSG;  /* MSG_TRUNC: real length */
+            return fw_pycan_decode(u->buf[k], u->msgs[k].msg_len, frame) == FW_PYCAN_OK ? 1
+                                                                                      : -EBADMSG;
+        }
+        if (u->drained) {
+            /* The socket was empty after the last read: wait first (ppoll
+             * returns at once if something came meanwhile). */
+            int rc = fw_link_wait_readable(u->rx, deadline);
+            if (rc <= 0) return rc;
+        }
+        int n = fill_ring(u);
+        if (n < 0) return n;
     }
 }
 
@@ -189,6 +447,8 @@ static int udpmc_fd(const void *impl)
 const fw_link_ops_t fw_link_udpmc_ops = {
     .name = "udp_multicast",
     .send = udpmc_send,
+    .send_many = udpmc_send_many,
+    .set_filter = udpmc_set_filter,
     .recv = udpmc_recv,
     .fd = udpmc_fd,
     .close = udpmc_close,

@@ -16,13 +16,18 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <time.h>
 
+#include "arm.h"
 #include "can_link.h"
 #include "fw/ctrl.h"
 
-static volatile sig_atomic_t g_stop;
+static volatile sig_atomic_t g_stop, g_mark;
+
 static void on_signal(int sig) { (void)sig; g_stop = 1; }
+/* SIGUSR1 (benchmarks): start a measuring window for --stats-json. */
+static void on_mark(int sig) { (void)sig; g_mark = 1; }
 
 static void die(const char *fmt, const char *arg)
 {
@@ -120,6 +125,78 @@ static int64_t sync_phase(int64_t next, int64_t t_rx, int64_t period)
     return next - slew;
 }
 
+/* ---- run statistics (--stats-json) -----------------------------------------
+ * Real time: how late each timer tick started after its slot (1 us bins, the
+ * last one open-ended), and the ticks that started more than a period late
+ * (a missed deadline). Written once, at exit, for benchmarks. */
+#define LATE_BINS 20000
+static uint32_t g_late_us[LATE_BINS];
+
+#define MISSED_LOG 200
+typedef struct {
+    uint64_t ticks;        /* real time: timer ticks run */
+    uint64_t missed;       /* ...that started more than one period after their slot */
+    uint64_t frames_tx;    /* frames handed to the link */
+    uint64_t send_errors;
+    int64_t t_start_ns, t_end_ns;   /* since start, or since the last SIGUSR1 */
+    uint32_t steps0, frames_rx0;    /* the core's counters at that moment */
+    int64_t missed_at_ns[MISSED_LOG], missed_late_us[MISSED_LOG];   /* the first missed ticks */
+} run_stats_t;
+
+/* A measuring window starts now: counters and histogram from zero. */
+static void mark_stats(run_stats_t *st, const fw_ctrl_t *c, int64_t now)
+{
+    memset(g_late_us, 0, sizeof g_late_us);
+    *st = (run_stats_t){.t_start_ns = now, .steps0 = c->steps, .frames_rx0 = c->cnt.frames_rx};
+}
+
+static void note_lateness(run_stats_t *st, int64_t now, int64_t late_ns, int64_t period_ns)
+{
+    int64_t us = late_ns / 1000;
+    g_late_us[us < 0 ? 0 : us >= LATE_BINS ? LATE_BINS - 1 : us]++;
+    st->ticks++;
+    if (late_ns > period_ns) {
+        if (st->missed < MISSED_LOG) {
+            st->missed_at_ns[st->missed] = now;
+            st->missed_late_us[st->missed] = us;
+        }
+        st->missed++;
+    }
+}
+
+static void write_stats(const char *path, const run_stats_t *st, const fw_ctrl_t *c,
+                        bool lockstep, uint32_t rate_hz)
+{
+    FILE *f = fopen(path, "w");
+    if (f == NULL) {
+        fprintf(stderr, "armfw: cannot write %s: %s\n", path, strerror(errno));
+        return;
+    }
+    fprintf(f, "{\"mode\": \"%s\", \"rate_hz\": %u, \"wall_s\": %.6f, \"t_start_s\": %.6f, "
+            "\"ticks\": %llu, \"missed\": %llu, \"steps\": %u, \"deadline_misses\": %u, "
+            "\"frames_rx\": %u, \"frames_rejected\": %u, \"frames_tx\": %llu, "
+            "\"send_errors\": %llu, \"lateness_us\": {",
+            lockstep ? "lockstep" : "realtime", rate_hz,
+            (double)(st->t_end_ns - st->t_start_ns) * 1e-9, (double)st->t_start_ns * 1e-9,
+            (unsigned long long)st->ticks, (unsigned long long)st->missed, c->steps - st->steps0,
+            c->cnt.deadline_misses, c->cnt.frames_rx - st->frames_rx0, c->cnt.frames_rejected,
+            (unsigned long long)st->frames_tx, (unsigned long long)st->send_errors);
+    const char *sep = "";
+    for (int k = 0; k < LATE_BINS; k++) {
+        if (g_late_us[k] != 0u) {
+            fprintf(f, "%s\"%d\": %u", sep, k, g_late_us[k]);
+            sep = ", ";
+        }
+    }
+    fputs("}, \"missed_at\": [", f);
+    for (uint64_t k = 0; k < st->missed && k < MISSED_LOG; k++) {
+        fprintf(f, "%s[%.6f, %lld]", k ? ", " : "", (double)st->missed_at_ns[k] * 1e-9,
+                (long long)st->missed_late_us[k]);
+    }
+    fputs("]}\n", f);
+    fclose(f);
+}
+
 static void usage(FILE *to)
 {
     fputs("usage: armfw --can SPEC [options]\n"
@@ -156,12 +233,13 @@ static void usage(FILE *to)
           "  --joint-limit-margin R  FAULT beyond the joint limits by R rad (0.05)\n"
           "  --saturation-ms N       at the effort limit this long -> FAULT (1000; 0 off)\n"
           "  --host-timeout-ms N     streamed set points must come this often (100; 0 off)\n"
+          "  --stats-json PATH       write timing and frame counts as JSON at exit\n"
           "  --quiet                 no start-up line\n", to);
 }
 
 int main(int argc, char **argv)
 {
-    const char *spec = NULL;
+    const char *spec = NULL, *stats_json = NULL;
     bool allow_real = false, quiet = false;
     double links[3] = {1, 1, 1}, jmin[3] = {-3.1415, -3.1415, -3.1415},
            jmax[3] = {3.1415, 3.1415, 3.1415}, effort[3] = {3000, 3000, 3000};
@@ -177,7 +255,7 @@ int main(int argc, char **argv)
     enum { O_CAN = 256, O_ALLOW, O_NODE, O_LOCK, O_RATE, O_LINKS, O_JMIN, O_JMAX, O_FLOOR,
            O_GAINS, O_EFFORT, O_SPEED, O_MINMOVE, O_TOL, O_SETTLE, O_GTO, O_TRACE, O_STATUS,
            O_ENCTO, O_QUIET, O_HELP, O_DFILT, O_DMEAS, O_MASSES, O_CASING, O_PAYLOAD, O_GRAV,
-           O_EJUMP, O_ESTALE, O_FE, O_FEMS, O_JLM, O_SATMS, O_HOSTTO, O_ACCEL };
+           O_EJUMP, O_ESTALE, O_FE, O_FEMS, O_JLM, O_SATMS, O_HOSTTO, O_ACCEL, O_STATS };
     static const struct option opts[] = {
         {"can", required_argument, 0, O_CAN}, {"allow-real-network", no_argument, 0, O_ALLOW},
         {"node", required_argument, 0, O_NODE}, {"lockstep", no_argument, 0, O_LOCK},
@@ -203,6 +281,7 @@ int main(int argc, char **argv)
         {"joint-limit-margin", required_argument, 0, O_JLM},
         {"saturation-ms", required_argument, 0, O_SATMS},
         {"host-timeout-ms", required_argument, 0, O_HOSTTO},
+        {"stats-json", required_argument, 0, O_STATS},
         {"quiet", no_argument, 0, O_QUIET}, {"help", no_argument, 0, O_HELP}, {0, 0, 0, 0}};
     int o;
     while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
@@ -253,6 +332,7 @@ int main(int argc, char **argv)
         case O_JLM: jl_margin = parse_num(optarg, "--joint-limit-margin"); break;
         case O_SATMS: sat_ms = parse_num(optarg, "--saturation-ms"); break;
         case O_HOSTTO: host_to_ms = parse_num(optarg, "--host-timeout-ms"); break;
+        case O_STATS: stats_json = optarg; break;
         case O_QUIET: quiet = true; break;
         case O_HELP: case 'h': usage(stdout); return 0;
         default: usage(stderr); return 2;
@@ -343,11 +423,30 @@ int main(int argc, char **argv)
         fprintf(stderr, "armfw: %s\n", err[0] ? err : "cannot open CAN link");
         return 1;
     }
+    /* Only this node's frames and the broadcast e-stop reach the core
+     * (fw_ctrl_on_frame ignores every other node's): the link drops the rest,
+     * in the kernel where it can. The node id is the low NodeIdBits (4, in
+     * dbc/arm.dbc) of the arbitration id, as in fw/ctrl.c. */
+    const fw_link_filter_t rx_filter[2] = {{.id = cfg.node_id, .mask = 0x0Fu},
+                                           {.id = ARM_ESTOP_FRAME_ID, .mask = 0x7FFu}};
+    int frc = fw_link_set_filter(link, rx_filter, 2);
+    if (frc != 0) {
+        fprintf(stderr, "armfw: warning: no receive filter (%s); every frame is read\n",
+                strerror(-frc));
+    }
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_signal;
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+    sa.sa_handler = on_mark;
+    sigaction(SIGUSR1, &sa, NULL);
+    if (!lockstep) {
+        /* The loop sleeps in ppoll until its next slot; a normal task's
+         * default 50 us timer slack would be added to every tick's lateness.
+         * (SCHED_FIFO tasks have none; this is for unprivileged runs.) */
+        (void)prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+    }
 
     if (!quiet) {
         fprintf(stderr, "armfw: node %d, %s at %u Hz, on %s\n", (int)node,
@@ -359,12 +458,16 @@ int main(int argc, char **argv)
     fw_outbox_t out = {.count = 0};
     const int64_t period_ns = 1000000000LL / cfg.rate_hz;
     int64_t next = now_ns() + period_ns;
-    unsigned long send_errors = 0;
+    run_stats_t st = {.t_start_ns = now_ns()};
     int rc = 0;
 
     uint8_t last_enc_tick = 0;
     bool had_encoder = false;
     while (!g_stop) {
+        if (g_mark) {
+            g_mark = 0;
+            mark_stats(&st, &ctrl, now_ns());
+        }
         const int64_t now = now_ns();
         int64_t wait_us = lockstep ? 100000 : (next - now) / 1000;
         if (wait_us < 0) {
@@ -388,6 +491,8 @@ int main(int argc, char **argv)
             break;
         }
         if (!lockstep && now_ns() >= next) {
+            const int64_t t_tick = now_ns();
+            note_lateness(&st, t_tick, t_tick - next, period_ns);
             fw_ctrl_tick(&cfg, &ctrl, &out);
             next += period_ns;
             if (now_ns() > next + period_ns) {
@@ -395,18 +500,22 @@ int main(int argc, char **argv)
                 next = now_ns() + period_ns; /* resynchronise, do not burst */
             }
         }
-        for (uint8_t k = 0; k < out.count; k++) {
-            if (fw_link_send(link, &out.frame[k]) != 0) {
-                send_errors++;
-            }
+        if (out.count > 0u) {
+            /* one system call for the step's frames (torque first: the plant waits for it) */
+            st.send_errors += fw_link_send_many(link, out.frame, out.count);
+            st.frames_tx += out.count;
         }
         out.count = 0;
     }
+    st.t_end_ns = now_ns();
     if (!quiet) {
         fprintf(stderr, "armfw: stopped: %u frames in, %u rejected, %u encoder frames lost, "
-                "%u deadline misses, %lu send errors\n", ctrl.cnt.frames_rx,
+                "%u deadline misses, %llu send errors\n", ctrl.cnt.frames_rx,
                 ctrl.cnt.frames_rejected, ctrl.cnt.encoder_lost, ctrl.cnt.deadline_misses,
-                send_errors);
+                (unsigned long long)st.send_errors);
+    }
+    if (stats_json != NULL) {
+        write_stats(stats_json, &st, &ctrl, lockstep, cfg.rate_hz);
     }
     fw_link_close(link);
     return rc;

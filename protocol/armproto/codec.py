@@ -1,0 +1,112 @@
+"""Precomputed codecs for the DBC's plain messages: the hot path of every frame.
+
+Why not cantools per frame: at lockstep speed every process handles tens of
+thousands of frames a second, and cantools' general path (bitstruct formats
+for both byte orders, a dict merge, a conversion call per signal) costs
+1.5-2.5 us a frame. A message whose signals are all little-endian integers
+without multiplexing is one integer read as little-endian bytes, each signal
+a shift and a mask, so its decoder is generated here once, from the signals
+cantools loaded from dbc/arm.dbc (positions, widths, signedness, scale and
+offset are read from the library, never restated), as straight-line Python
+code. Encoding keeps cantools' own conversion (numeric_scaled_to_raw, with
+its rounding) and replaces only the bit packing.
+
+Equivalence (tests/protocol/test_codec.py, on random and edge values of every
+message): decode(data) equals cantools' Message.decode(data,
+decode_choices=False, scaling=True) value for value, type for type and in
+the same key order; encode(values) equals Message.encode(values,
+scaling=True, strict=False) byte for byte, and raises OverflowError where
+cantools does (a raw value outside the signal's width). Messages with
+anything else (multiplexing, big-endian or float signals, containers) get no
+codec here (`for_message` returns None) and stay with cantools.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import lru_cache
+
+import cantools
+
+from . import dbc as _dbc
+
+
+class FrameCodec:
+    """Decoder and encoder of one message (see the module docstring)."""
+
+    def __init__(self, message: cantools.database.can.Message) -> None:
+        self.name: str = message.name
+        self.frame_id: int = message.frame_id
+        self.length: int = message.length
+        self.signal_names: tuple[str, ...] = tuple(s.name for s in message.signals)
+        self.decode: Callable[[bytes], dict] = _make_decoder(message)
+        self._fields = [(s.name, s.conversion, s.start, s.length, s.is_signed)
+                        for s in message.signals]
+
+    def encode(self, values: dict) -> bytes:
+        """The payload of `values` (physical units), as cantools encodes it
+        with scaling=True, strict=False. OverflowError for a raw value that
+        does not fit its signal."""
+        word = 0
+        for name, conversion, start, length, signed in self._fields:
+            raw = conversion.numeric_scaled_to_raw(values[name])
+            if signed:
+                if not -(1 << (length - 1)) <= raw < (1 << (length - 1)):
+                    raise OverflowError(f"Signed integer value {raw} out of range.")
+                raw &= (1 << length) - 1
+            elif not 0 <= raw < (1 << length):
+                raise OverflowError(f"Unsigned integer value {raw} out of range.")
+            word |= raw << start
+        return word.to_bytes(self.length, "little")
+
+
+def _supported(message) -> bool:
+    if message.is_container or message.is_multiplexed() or message.length > 64:
+        return False
+    for s in message.signals:
+        conv = s.conversion
+        if (s.byte_order != "little_endian" or conv.is_float or s.multiplexer_ids
+                or s.is_multiplexer):
+            return False
+        if type(conv).__name__ not in ("IdentityConversion", "LinearIntegerConversion",
+                                       "LinearConversion"):
+            return False
+    return True
+
+
+def _make_decoder(message) -> Callable[[bytes], dict]:
+    """Straight-line code: one int.from_bytes, then per signal a shift, a
+    mask, a sign extension and cantools' raw_to_scaled (raw * scale + offset;
+    the raw value itself for an identity conversion)."""
+    env: dict = {"_from_bytes": int.from_bytes}
+    lines = ["def decode(data):", "    w = _from_bytes(data, 'little')"]
+    items = []
+    for k, s in enumerate(message.signals):
+        mask = (1 << s.length) - 1
+        expr = f"(w >> {s.start}) & {mask:#x}" if s.start else f"w & {mask:#x}"
+        lines.append(f"    v{k} = {expr}")
+        if s.is_signed:
+            sign = 1 << (s.length - 1)
+            lines.append(f"    v{k} = (v{k} ^ {sign:#x}) - {sign:#x}")
+        conv = s.conversion
+        if type(conv).__name__ == "IdentityConversion":
+            items.append(f"{s.name!r}: v{k}")
+        else:
+            env[f"_s{k}"], env[f"_o{k}"] = conv.scale, conv.offset
+            items.append(f"{s.name!r}: v{k} * _s{k} + _o{k}")
+    lines.append("    return {" + ", ".join(items) + "}")
+    exec(compile("\n".join(lines), f"<armproto.codec {message.name}>", "exec"), env)
+    return env["decode"]
+
+
+@lru_cache(maxsize=None)
+def for_message(name: str) -> FrameCodec | None:
+    """The codec of a message by name; None where cantools must do it."""
+    m = _dbc.db().get_message_by_name(name)
+    return FrameCodec(m) if _supported(m) else None
+
+
+@lru_cache(maxsize=1)
+def by_base_id() -> dict[int, tuple[str, int, FrameCodec | None]]:
+    """Base id -> (name, length, codec or None) for every message of the DBC."""
+    return {m.frame_id: (m.name, m.length, for_message(m.name)) for m in _dbc.db().messages}
