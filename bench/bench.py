@@ -162,6 +162,8 @@ def sec_tick(args) -> dict:
 
 
 def sec_rtt(args) -> dict:
+    """Per transport and placement: the probe and the firmware on one CPU
+    (as armhil.stack places a lockstep pair) and on two."""
     from armhil.stack import firmware_cmd
 
     out = {}
@@ -170,22 +172,30 @@ def sec_rtt(args) -> dict:
         transports.append(("socketcan", config.bus()["socketcan_channel"]))
     else:
         out["socketcan"] = "not available here (no vcan0; the VM's timings are not representative)"
+    cpus = sorted(os.sched_getaffinity(0))
+    placements = {"one_cpu": ({cpus[-1]}, {cpus[-1]})}
+    if len(cpus) >= 2:
+        placements["two_cpus"] = ({cpus[-1]}, {cpus[0]})
     LOGS.mkdir(parents=True, exist_ok=True)
     for iface, ch in transports:
-        cmd = firmware_cmd(iface, ch, 1, True, config.gains("default"), config.robot(),
-                           config.rates()) + ["--quiet"]
-        fw = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=open(LOGS / "rtt-fw.log", "w"))
-        try:
-            time.sleep(0.3)
-            r = subprocess.run([str(BUILD / "rtt_probe"), "--can", link_spec(iface, ch),
-                                "--count", str(args.rtt_count)], capture_output=True, text=True,
-                               timeout=120)
-            if r.returncode != 0:
-                raise RuntimeError(f"rtt_probe on {iface}: {r.stderr.strip()}")
-            out[iface] = json.loads(r.stdout)
-        finally:
-            fw.send_signal(signal.SIGTERM)
-            fw.wait(timeout=10)
+        for where, (fw_cpus, probe_cpus) in placements.items():
+            cmd = firmware_cmd(iface, ch, 1, True, config.gains("default"), config.robot(),
+                               config.rates()) + ["--quiet"]
+            fw = subprocess.Popen(cmd, stdout=subprocess.DEVNULL,
+                                  stderr=open(LOGS / "rtt-fw.log", "w"),
+                                  preexec_fn=lambda c=fw_cpus: os.sched_setaffinity(0, c))
+            try:
+                time.sleep(0.3)
+                r = subprocess.run([str(BUILD / "rtt_probe"), "--can", link_spec(iface, ch),
+                                    "--count", str(args.rtt_count)], capture_output=True,
+                                   text=True, timeout=120,
+                                   preexec_fn=lambda c=probe_cpus: os.sched_setaffinity(0, c))
+                if r.returncode != 0:
+                    raise RuntimeError(f"rtt_probe on {iface}: {r.stderr.strip()}")
+                out[f"{iface} {where.replace('_', ' ')}"] = json.loads(r.stdout)
+            finally:
+                fw.send_signal(signal.SIGTERM)
+                fw.wait(timeout=10)
     return out
 
 
@@ -344,15 +354,10 @@ def sec_realtime(args) -> dict:
     stack = Stack(lockstep=False, realtime_sched=True, log_dir=d,
                   plant_extra=["--stats-json", str(pj)], firmware_extra=["--stats-json", str(fj)])
     bus = open_bus(stack.interface, stack.channel)
-    recorder = Recorder(Path(os.environ.get("ARMHIL_BENCH_RT_RRD", d / "trace.rrd")))
+    recorder = Recorder(d / "trace.rrd")
     goals = read_goals(ROOT / "configs" / "demo_path.csv")
     try:
         stack.start(bus)
-        cpus = sorted(os.sched_getaffinity(0))
-        if args.rt_affinity != "stack" and len(cpus) >= 2:      # experiments
-            place = {"same": (cpus[-1], cpus[-1]), "swap": (cpus[0], cpus[-1])}[args.rt_affinity]
-            os.sched_setaffinity(stack.procs["firmware"].pid, {place[0]})
-            os.sched_setaffinity(stack.procs["plant"].pid, {place[1]})
         sched = stack.scheduling()
         bus.send(goal_frame(stack.node, 200, goals[0]))
         load = measure(bus, args.busload_seconds)     # before the window: nobody traces meanwhile
@@ -555,9 +560,6 @@ def main(argv=None) -> int:
     ap.add_argument("--affinity", choices=("stack", "os", "split"), default="stack",
                     help="lockstep CPU placement: armhil.stack's (default), the scheduler's, "
                     "or firmware and plant on different CPUs")
-    ap.add_argument("--rt-affinity", choices=("stack", "same", "swap"), default="stack",
-                    help="real time: armhil.stack's CPUs (default), both on the last CPU, "
-                    "or the two swapped (experiments)")
     ap.add_argument("--ablation", action="store_true",
                     help="the loop section once per old path of armproto.hotpath")
     ap.add_argument("--json", default=str(BUILD / "bench.json"))
@@ -587,8 +589,8 @@ def main(argv=None) -> int:
         flat.update({k: res["loop"][k] for k in ("baseline_ticks_per_s", "lockstep_ticks_per_s",
                      "lockstep_traced_ticks_per_s", "lockstep_to_baseline", "traced_to_baseline")})
     if "rtt" in res:
-        flat["rtt_us"] = {k: ({q: v[q] for q in ("p50_us", "p99_us", "max_us")} if isinstance(v, dict)
-                              else v) for k, v in res["rtt"].items()}
+        flat["rtt_us"] = {k: ({q[:-3]: v[q] for q in ("p50_us", "p99_us", "max_us")}
+                              if isinstance(v, dict) else v) for k, v in res["rtt"].items()}
     if "tick" in res:
         flat["firmware_tick_ns"] = res["tick"]["firmware_tick_ns"]
     if "kin" in res:
@@ -619,34 +621,62 @@ def main(argv=None) -> int:
 
 
 def ablation(args) -> int:
-    """Each optimisation's before/after: the loop measured with that one old
-    path selected, side by side with all on (and all off), in one run."""
-    variants = [("all on", "")] + [(f"old {n}", n) for n in hotpath.NAMES] + [("all old", "all")]
-    rows = []
+    """Each optimisation's before/after in one run: the lockstep loop (untraced
+    and traced) with one old path selected at a time, beside all on and all
+    off, interleaved over --rounds rounds (medians); then the real-time
+    optimisations the same way over --realtime-seconds (default here 20 s)."""
+    lock_names = [n for n in hotpath.NAMES if n not in ("plant_gc", "plant_rt_wait")]
+    variants = [("all on", "")] + [(f"old {n}", n) for n in lock_names] + [("all old", "all")]
+    runs: dict[str, list] = {label: [] for label, _ in variants}
     saved = os.environ.get(hotpath.ENV)
-    try:
+
+    def with_old(value, fn):
+        os.environ[hotpath.ENV] = value
+        try:
+            return fn()
+        finally:
+            if saved is None:
+                os.environ.pop(hotpath.ENV, None)
+            else:
+                os.environ[hotpath.ENV] = saved
+
+    for r in range(args.rounds):
         for label, value in variants:
-            os.environ[hotpath.ENV] = value
-            u = lockstep_run(args, False, "ablation-u")
-            t = lockstep_run(args, True, "ablation-t")
-            rows.append({"variant": label, "old_paths": value, "lockstep_ticks_per_s": u["ticks_per_s"],
-                         "lockstep_traced_ticks_per_s": t["ticks_per_s"],
-                         "cpu_pct_lockstep": u["cpu_pct"], "cpu_pct_traced": t["cpu_pct"]})
-            say(f"  {label:<20} untraced {u['ticks_per_s']:>6}  traced {t['ticks_per_s']:>6}  "
-                f"cpu {u['cpu_pct']} / {t['cpu_pct']}")
-    finally:
-        if saved is None:
-            os.environ.pop(hotpath.ENV, None)
-        else:
-            os.environ[hotpath.ENV] = saved
+            u = with_old(value, lambda: lockstep_run(args, False, "ablation-u"))
+            t = with_old(value, lambda: lockstep_run(args, True, "ablation-t"))
+            runs[label].append((u, t))
+            say(f"  round {r + 1} {label:<20} untraced {u['ticks_per_s']:>6}  traced "
+                f"{t['ticks_per_s']:>6} (host dropped {t['host_drops']})")
+    rows = []
+    for label, value in variants:
+        u = statistics.median(x[0]["ticks_per_s"] for x in runs[label])
+        t = statistics.median(x[1]["ticks_per_s"] for x in runs[label])
+        rows.append({"variant": label, "old_paths": value, "lockstep_ticks_per_s": round(u),
+                     "lockstep_traced_ticks_per_s": round(t), "runs": runs[label]})
+    rt_rows = []
+    rt_secs = args.realtime_seconds if args.realtime_seconds != 60.0 else 20.0
+    rt_args = argparse.Namespace(**{**vars(args), "realtime_seconds": rt_secs})
+    for label, value in [("all on", ""), ("old plant_rt_wait", "plant_rt_wait"),
+                         ("old plant_gc", "plant_gc")]:
+        rt = with_old(value, lambda: sec_realtime(rt_args))
+        rt_rows.append({"variant": label, "old_paths": value, "firmware": rt["firmware"],
+                        "plant": rt["plant"], "cpu_pct": rt["cpu_pct"]})
+        say(f"  realtime {label:<18} plant {rt['plant']['missed']}/{rt['plant']['ticks']} missed, "
+            f"p99 {rt['plant']['jitter_p99_us']} us, cpu {rt['cpu_pct']}")
     path = Path(args.json).with_name("bench_ablation.json")
-    path.write_text(json.dumps(rows, indent=1) + "\n")
+    path.write_text(json.dumps({"lockstep": rows, "realtime": rt_rows}, indent=1) + "\n")
     base = rows[0]
-    say(f"\n  {'variant':<20} {'untraced':>9} {'traced':>9}   (ticks/s; 'old X' = only X reverted)")
+    say(f"\nablation, lockstep ticks/s (medians of {args.rounds}; 'old X' = only X reverted):")
+    say(f"  {'variant':<20} {'untraced':>9} {'traced':>9}   relative to all on")
     for r in rows:
         say(f"  {r['variant']:<20} {r['lockstep_ticks_per_s']:>9} {r['lockstep_traced_ticks_per_s']:>9}"
             f"   {r['lockstep_ticks_per_s'] / base['lockstep_ticks_per_s']:5.2f}x "
             f"{r['lockstep_traced_ticks_per_s'] / base['lockstep_traced_ticks_per_s']:5.2f}x")
+    say(f"\nablation, real time over {rt_secs:g} s at 1 kHz (host tracing):")
+    for r in rt_rows:
+        f, p_ = r["firmware"], r["plant"]
+        say(f"  {r['variant']:<20} plant missed {p_['missed_pct']:g} % p99 {p_['jitter_p99_us']} us; "
+            f"firmware missed {f['missed_pct']:g} % p99 {f['jitter_p99_us']} us; cpu {r['cpu_pct']}")
     say(f"\n(written to {path})")
     return 0
 

@@ -13,7 +13,8 @@ its rounding) and replaces only the bit packing.
 
 Equivalence (tests/protocol/test_codec.py, on random and edge values of every
 message): decode(data) equals cantools' Message.decode(data,
-decode_choices=False, scaling=True) value for value, type for type and in
+decode_choices=False, scaling=True) (what armproto.dbc.decode asks for:
+codes, not value-table names) value for value, type for type and in
 the same key order; encode(values) equals Message.encode(values,
 scaling=True, strict=False) byte for byte, and raises OverflowError where
 cantools does (a raw value outside the signal's width). Messages with
@@ -44,9 +45,10 @@ class FrameCodec:
                         for s in message.signals]
 
     def encode(self, values: dict) -> bytes:
-        """The payload of `values` (physical units), as cantools encodes it
-        with scaling=True, strict=False. OverflowError for a raw value that
-        does not fit its signal."""
+        """The payload of `values` (numbers in physical units; value-table
+        names are not taken here), as cantools encodes it with scaling=True,
+        strict=False. OverflowError for a raw value that does not fit its
+        signal."""
         word = 0
         for name, conversion, start, length, signed in self._fields:
             raw = conversion.numeric_scaled_to_raw(values[name])
@@ -60,16 +62,24 @@ class FrameCodec:
         return word.to_bytes(self.length, "little")
 
 
+_PLAIN = ("IdentityConversion", "LinearIntegerConversion", "LinearConversion")
+
+
+def _numeric(conversion):
+    """The conversion cantools applies with decode_choices=False: a signal
+    with a value table (NamedSignalConversion) delegates to its numeric one."""
+    if type(conversion).__name__ == "NamedSignalConversion":
+        return conversion._conversion
+    return conversion
+
+
 def _supported(message) -> bool:
     if message.is_container or message.is_multiplexed() or message.length > 64:
         return False
     for s in message.signals:
-        conv = s.conversion
+        conv = _numeric(s.conversion)
         if (s.byte_order != "little_endian" or conv.is_float or s.multiplexer_ids
-                or s.is_multiplexer):
-            return False
-        if type(conv).__name__ not in ("IdentityConversion", "LinearIntegerConversion",
-                                       "LinearConversion"):
+                or s.is_multiplexer or type(conv).__name__ not in _PLAIN):
             return False
     return True
 
@@ -88,7 +98,7 @@ def _make_decoder(message) -> Callable[[bytes], dict]:
         if s.is_signed:
             sign = 1 << (s.length - 1)
             lines.append(f"    v{k} = (v{k} ^ {sign:#x}) - {sign:#x}")
-        conv = s.conversion
+        conv = _numeric(s.conversion)
         if type(conv).__name__ == "IdentityConversion":
             items.append(f"{s.name!r}: v{k}")
         else:

@@ -69,6 +69,8 @@ _DATA_KEY = _KEY["data"] + _BIN8
 _TAIL = (_KEY["is_fd"] + _FALSE + _KEY["bitrate_switch"] + _FALSE
          + _KEY["error_state_indicator"] + _FALSE)
 _F64 = struct.Struct(">d")
+#: The shortest such datagram (a one-byte id, no data).
+_MIN_LEN = ARB_AT + 1 + len(_EXT_KEY) + 1 + len(_MID) + 1 + len(_DATA_KEY) + 1 + len(_TAIL)
 
 
 def _int(v: int) -> bytes:
@@ -112,9 +114,9 @@ def unpack(d: bytes) -> tuple[int, bool, bytes] | None:
     classical data frame python-can (or the firmware) sent and python-can
     would accept with check=True; None for anything else (not an error: use
     python-can's unpack_message on it)."""
-    if d[:12] != HEAD or d[ARB_KEY_AT:ARB_AT] != b"\xaearbitration_id":
+    if len(d) < _MIN_LEN or d[:12] != HEAD or d[ARB_KEY_AT:ARB_AT] != b"\xaearbitration_id":
         return None
-    b = d[ARB_AT] if len(d) > ARB_AT else 0xFF
+    b = d[ARB_AT]
     if b < 0x80:
         fid, p = b, ARB_AT + 1
     elif b == 0xCC:
@@ -139,7 +141,7 @@ def unpack(d: bytes) -> tuple[int, bool, bytes] | None:
     else:
         return None
     q = p + 16 + len(_MID)
-    if d[p + 16:q] != _MID or len(d) < q + 7:
+    if len(d) < q + 8 or d[p + 16:q] != _MID:
         return None
     n = d[q]
     if n > 8 or d[q + 1:q + 7] != _DATA_KEY or d[q + 7] != n or d[q + 8 + n:] != _TAIL:

@@ -6,6 +6,8 @@ import socket
 import threading
 import time
 
+import can
+
 from armproto import dbc as protocol
 
 NODE = 1
@@ -36,6 +38,7 @@ class FakeFirmware(threading.Thread):
         self.ees: list[tuple[int, int, tuple]] = []   # (index of preceding encoder, seq, xyz)
         self.seen: dict[int, int] = {}
         self.sent = 0
+        self.undecodable = 0
 
     def send(self, tick, tau=TAU, brake=0, node=NODE):
         self.bus.send(protocol.encode("TORQUE_SETPOINT", node, TQ_TICK=tick, TQ_BRAKE=brake,
@@ -45,7 +48,11 @@ class FakeFirmware(threading.Thread):
     def run(self):
         t_listen = time.monotonic() + self.start_delay_s
         while not self.stop_evt.is_set():
-            msg = self.bus.recv(timeout=0.05)
+            try:
+                msg = self.bus.recv(timeout=0.05)
+            except can.CanOperationError:   # a datagram python-can cannot unpack
+                self.undecodable += 1
+                continue
             if msg is None:
                 continue
             d = protocol.decode(msg, NODE)

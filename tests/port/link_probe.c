@@ -10,6 +10,9 @@
  *                                     LEN overrides the length, for RTR)
  *         recv TIMEOUT_US           -> "frame ID FLAGS LEN HEX" | "timeout"
  *                                      | "error RC"
+ *         filter [ID MASK ...]      -> "filter RC" (fw_link_set_filter; hex)
+ *         sendmany ID:FLAGS:HEX ... -> "sentmany FAILED" (fw_link_send_many,
+ *                                     up to 6 frames, in order)
  *         quit
  *   port_probe decode
  *       each stdin line is a hex datagram; prints "frame ID FLAGS LEN HEX" or
@@ -119,6 +122,28 @@ static int run_link(const char *spec, bool allow)
             if (rc == 1) print_frame(&f);
             else if (rc == 0) printf("timeout\n");
             else printf("error %d\n", rc);
+        } else if (strcmp(tok[0], "filter") == 0 && n % 2 == 1) {
+            fw_link_filter_t flt[4];
+            int k = 0;
+            for (int i = 1; i + 1 < n && k < 4; i += 2, k++) {
+                flt[k].id = (uint32_t)strtoul(tok[i], NULL, 16);
+                flt[k].mask = (uint32_t)strtoul(tok[i + 1], NULL, 16);
+            }
+            printf("filter %d\n", fw_link_set_filter(link, flt, (size_t)k));
+        } else if (strcmp(tok[0], "sendmany") == 0 && n >= 2) {
+            fw_can_frame_t frames[6];
+            int k = 0, bad = 0;
+            for (int i = 1; i < n && k < 6; i++) {
+                char *part[3];
+                char *save = NULL;
+                part[0] = strtok_r(tok[i], ":", &save);
+                part[1] = strtok_r(NULL, ":", &save);
+                part[2] = strtok_r(NULL, ":", &save);
+                if (part[2] == NULL || parse_frame(part, 3, &frames[k]) != 0) bad = 1;
+                k++;
+            }
+            if (bad) printf("bad command\n");
+            else printf("sentmany %zu\n", fw_link_send_many(link, frames, (size_t)k));
         } else if (strcmp(tok[0], "fd") == 0) {
             printf("fd %d\n", fw_link_fd(link));
         } else {

@@ -154,6 +154,76 @@ def test_bad_datagrams_are_ebadmsg_and_the_link_goes_on(link, pybus, group_port)
     assert link.recv(1_000_000) == (0x1, 0, 1, b"\x05")
 
 
+def kernel_drops(pid: int) -> int:
+    """Datagrams the kernel dropped for the UDP sockets of process pid
+    (/proc/net/udp's drops column; a socket filter's drops count there)."""
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    lines = open("/proc/net/udp").read().splitlines()[1:]
+    return sum(int(f[-1]) for f in (line.split() for line in lines) if f[9] in inodes)
+
+
+@pytest.mark.parametrize("old", ["", "fw_filter,fw_mmsg"], ids=["kernel filter", "old paths"])
+def test_filter_delivers_only_matching_ids(group_port, pybus, monkeypatch, old):
+    """SocketCAN's CAN_RAW_FILTER meaning, with the kernel BPF prefilter and
+    recvmmsg (and with both switched off, ARMHIL_OLD_PATHS): the firmware's
+    node filter (low 4 bits == 1) plus the broadcast e-stop (id 0)."""
+    group, port = group_port
+    monkeypatch.setenv("ARMHIL_OLD_PATHS", old)
+    probe = LinkProbe(f"udp_multicast:{group}:{port}")
+    try:
+        assert probe.opened == "open ok"
+        assert probe.cmd("filter 1 f 0 7ff") == "filter 0"
+        frames = [can.Message(arbitration_id=i, is_extended_id=ext, data=bytes([k]))
+                  for k, (i, ext) in enumerate([(0x011, False), (0x012, False), (0x000, False),
+                                                (0x010, False), (0x0A1, False), (0x0A2, False),
+                                                (0x7F1, False), (0x12345671, True),
+                                                (0x12345672, True), (0x001, False)])]
+        frames.append(can.Message(arbitration_id=0x21, is_extended_id=False, is_remote_frame=True,
+                                  dlc=3))
+        frames.append(can.Message(arbitration_id=0x22, is_extended_id=False, is_fd=True,
+                                  data=bytes(12)))
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        for m in frames[:5]:
+            pybus.send(m)
+        s.sendto(b"\x93junk", (group, port))       # undecodable: still reported, and counted
+        for m in frames[5:]:
+            pybus.send(m)
+        s.close()
+        kept = [expect(m) for m in frames if (m.arbitration_id & 0xF) == 1 or m.arbitration_id == 0]
+        got = []
+        while (r := probe.recv(300_000)) is not None:
+            got.append(r)
+        assert got == kept[:3] + [-74] + kept[3:]
+        # ...and the kernel, not the probe, threw away python-can's frames of
+        # other ids (0x012, 0x010, 0x0A2, the FD 0x22): the socket's drop count
+        assert kernel_drops(probe.proc.pid) == (0 if old else 4)
+        assert probe.cmd("filter") == "filter 0"     # no filter: everything again
+        pybus.send(frames[1])
+        assert probe.recv(1_000_000) == expect(frames[1])
+    finally:
+        probe.close()
+
+
+@pytest.mark.parametrize("old", ["", "fw_mmsg"], ids=["sendmmsg", "one send each"])
+def test_send_many_sends_in_order_and_counts_what_it_cannot(group_port, pybus, monkeypatch, old):
+    group, port = group_port
+    monkeypatch.setenv("ARMHIL_OLD_PATHS", old)
+    probe = LinkProbe(f"udp_multicast:{group}:{port}")
+    try:
+        # the third frame's id does not fit 11 bits: refused, the others still go
+        assert probe.cmd("sendmany 21:0:0102 a1:0:03 800:0:04 7ff:1:0506 5:0:-") == "sentmany 1"
+        got = [(m.arbitration_id, m.is_extended_id, bytes(m.data)) for m in drain(pybus)]
+        assert got == [(0x21, False, b"\x01\x02"), (0xA1, False, b"\x03"), (0x7FF, True, b"\x05\x06"),
+                       (0x5, False, b"")]
+    finally:
+        probe.close()
+
+
 def test_recv_timeouts(link):
     t0 = time.monotonic()
     assert link.recv(0) is None

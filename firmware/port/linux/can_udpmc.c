@@ -355,6 +355,17 @@ static size_t udpmc_send_many(void *impl, const fw_can_frame_t *frames, size_t n
     return failed;
 }
 
+/* The filter's exact rule, in user space: the kernel program passes extended
+ * ids and anything it cannot read (and nothing at all with fw_filter old). */
+static bool wanted(const udpmc_t *u, const fw_can_frame_t *f)
+{
+    if (u->n_filters == 0u) return true;
+    for (size_t k = 0; k < u->n_filters; k++) {
+        if ((f->id & u->filters[k].mask) == (u->filters[k].id & u->filters[k].mask)) return true;
+    }
+    return false;
+}
+
 static bool is_own(const udpmc_t *u, const struct sockaddr_in *from)
 {
     return from->sin_port == u->tx_local.sin_port &&
@@ -380,7 +391,9 @@ static int udpmc_recv_single(udpmc_t *u, fw_can_frame_t *frame, int64_t timeout_
         }
         if (fl >= sizeof from && from.sin_family == AF_INET && is_own(u, &from)) continue;
         if ((size_t)n > UDPMC_RX_BUF) return -EBADMSG;   /* MSG_TRUNC: real length */
-        return fw_pycan_decode(u->buf[0], (size_t)n, frame) == FW_PYCAN_OK ? 1 : -EBADMSG;
+        if (fw_pycan_decode(u->buf[0], (size_t)n, frame) != FW_PYCAN_OK) return -EBADMSG;
+        if (!wanted(u, frame)) continue;
+        return 1;
     }
 }
 
@@ -424,8 +437,10 @@ static int udpmc_recv(void *impl, fw_can_frame_t *frame, int64_t timeout_us)
                 is_own(u, &u->from[k]))
                 continue;
             if (u->msgs[k].msg_len > UDPMC_RX_BUF) return -EBADMSG;  /* MSG_TRUNC: real length */
-            return fw_pycan_decode(u->buf[k], u->msgs[k].msg_len, frame) == FW_PYCAN_OK ? 1
-                                                                                      : -EBADMSG;
+            if (fw_pycan_decode(u->buf[k], u->msgs[k].msg_len, frame) != FW_PYCAN_OK)
+                return -EBADMSG;
+            if (!wanted(u, frame)) continue;
+            return 1;
         }
         if (u->drained) {
             /* The socket was empty after the last read: wait first (ppoll
