@@ -552,7 +552,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", help="comma-separated sections (default: all)")
     ap.add_argument("--seconds", type=float, default=5.0, help="lockstep measuring window (s)")
     ap.add_argument("--warmup", type=float, default=1.0, help="wall seconds before a window")
-    ap.add_argument("--rounds", type=int, default=2, help="rounds of the loop section (medians)")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of the loop section (medians)")
     ap.add_argument("--realtime-seconds", type=float, default=60.0)
     ap.add_argument("--busload-seconds", type=float, default=3.0)
     ap.add_argument("--rtt-count", type=int, default=20000)
@@ -651,8 +651,21 @@ def ablation(args) -> int:
     for label, value in variants:
         u = statistics.median(x[0]["ticks_per_s"] for x in runs[label])
         t = statistics.median(x[1]["ticks_per_s"] for x in runs[label])
+        host = statistics.median(x[1]["cpu_pct"]["host"] / max(1, x[1]["host_frames_per_s"]) * 1e4
+                                 for x in runs[label])     # % of a core per 1000 frames/s... as us
         rows.append({"variant": label, "old_paths": value, "lockstep_ticks_per_s": round(u),
-                     "lockstep_traced_ticks_per_s": round(t), "runs": runs[label]})
+                     "lockstep_traced_ticks_per_s": round(t), "host_us_per_frame": round(host, 2),
+                     "runs": runs[label]})
+    scale_rows = []
+    n_arms = max(args.arms)
+    for label, value in [("all on", ""), ("old fw_filter", "fw_filter"),
+                         ("old plant_filter", "plant_filter"), ("old fw_mmsg", "fw_mmsg"),
+                         ("old both filters", "fw_filter,plant_filter")]:
+        sc = with_old(value, lambda: sec_scale(argparse.Namespace(**{**vars(args), "arms": [n_arms]})))
+        r0 = sc["rows"][0]
+        scale_rows.append({"variant": label, "old_paths": value, **r0})
+        say(f"  {n_arms} arms {label:<18} {r0['ticks_per_s_total']} ticks/s in all, "
+            f"cpu {r0['cpu_pct_total']} %")
     rt_rows = []
     rt_secs = args.realtime_seconds if args.realtime_seconds != 60.0 else 20.0
     rt_args = argparse.Namespace(**{**vars(args), "realtime_seconds": rt_secs})
@@ -664,14 +677,20 @@ def ablation(args) -> int:
         say(f"  realtime {label:<18} plant {rt['plant']['missed']}/{rt['plant']['ticks']} missed, "
             f"p99 {rt['plant']['jitter_p99_us']} us, cpu {rt['cpu_pct']}")
     path = Path(args.json).with_name("bench_ablation.json")
-    path.write_text(json.dumps({"lockstep": rows, "realtime": rt_rows}, indent=1) + "\n")
+    path.write_text(json.dumps({"lockstep": rows, "scale": scale_rows, "realtime": rt_rows},
+                               indent=1) + "\n")
     base = rows[0]
     say(f"\nablation, lockstep ticks/s (medians of {args.rounds}; 'old X' = only X reverted):")
-    say(f"  {'variant':<20} {'untraced':>9} {'traced':>9}   relative to all on")
+    say(f"  {'variant':<20} {'untraced':>9} {'traced':>9}   relative to all on   host us/frame")
     for r in rows:
         say(f"  {r['variant']:<20} {r['lockstep_ticks_per_s']:>9} {r['lockstep_traced_ticks_per_s']:>9}"
             f"   {r['lockstep_ticks_per_s'] / base['lockstep_ticks_per_s']:5.2f}x "
-            f"{r['lockstep_traced_ticks_per_s'] / base['lockstep_traced_ticks_per_s']:5.2f}x")
+            f"{r['lockstep_traced_ticks_per_s'] / base['lockstep_traced_ticks_per_s']:5.2f}x"
+            f"         {r['host_us_per_frame']:6.2f}")
+    say(f"\nablation, {n_arms} arms on one bus, lockstep (one run each):")
+    for r in scale_rows:
+        say(f"  {r['variant']:<20} {r['ticks_per_s_total']:>7} ticks/s in all "
+            f"({' '.join(map(str, r['ticks_per_s_per_arm']))}), cpu {r['cpu_pct_total']} %")
     say(f"\nablation, real time over {rt_secs:g} s at 1 kHz (host tracing):")
     for r in rt_rows:
         f, p_ = r["firmware"], r["plant"]

@@ -7,7 +7,9 @@ CLI opens a bus. Frames (arbitration id = base id | node id):
   wire) every physics tick, and PLANT_EE (tip position, ground truth;
   seq 0..15 wrapping) every `ee_divider` ticks (configs/rates.toml);
 - receives TORQUE_SETPOINT (TQ_TICK, TQ_TAU0..2 in N*m, TQ_BRAKE) and applies it.
-  Every other frame is ignored (our own frames come back on udp_multicast).
+  Every other frame is ignored (our own frames come back on udp_multicast;
+  on python-can's udp_multicast bus the plant speaks its socket directly,
+  with a kernel filter that keeps only its torque frames: see _UdpPort).
 
 Three timing modes (PL_MODE in PLANT_STATUS):
 
@@ -33,8 +35,10 @@ paced lockstep (`lockstep=True`, `rtf=R`)
 
 real time (default)
     A 1 kHz loop on time.monotonic() with absolute deadlines t0 + k*dt; each
-    tick applies the latest torque frame received, whatever its tick (the
-    drive holds its last command), and its age (tick - TQ_TICK) is measured
+    tick applies the latest torque frame received by its deadline, whatever
+    its tick (the drive holds its last command; the loop sleeps to each
+    deadline and then reads what came, see REALTIME_SPIN_S), and its age
+    (tick - TQ_TICK) is measured
     (PL_TORQUE_AGE_MAX): the loop delay the firmware really sees. A tick
     that starts more than one period late counts as late; one more than
     `max_lag_s` late restarts the schedule from now (a slip) rather than

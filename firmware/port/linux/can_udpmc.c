@@ -207,6 +207,17 @@ static int set_int(int fd, int level, int opt, int value)
     return setsockopt(fd, level, opt, &value, sizeof value);
 }
 
+static void init_ring(udpmc_t *u)
+{
+    for (unsigned k = 0; k < UDPMC_BATCH; k++) {
+        u->iov[k] = (struct iovec){ .iov_base = u->buf[k], .iov_len = sizeof u->buf[k] };
+        memset(&u->msgs[k], 0, sizeof u->msgs[k]);
+        u->msgs[k].msg_hdr.msg_name = &u->from[k];
+        u->msgs[k].msg_hdr.msg_iov = &u->iov[k];
+        u->msgs[k].msg_hdr.msg_iovlen = 1;
+    }
+}
+
 #define FAIL(...) do { snprintf(err, err_len, __VA_ARGS__); udpmc_close(u); return NULL; } while (0)
 
 void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_network,
@@ -277,6 +288,7 @@ void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_netwo
     socklen_t sl = sizeof u->tx_local;
     if (getsockname(u->tx, (struct sockaddr *)&u->tx_local, &sl) != 0)
         FAIL("udp_multicast: getsockname: %s", strerror(errno));
+    init_ring(u);
     u->loopback_only = !allow_real_network;
     u->old_filter = fw_port_old_path("fw_filter");
     u->old_mmsg = fw_port_old_path("fw_mmsg");
@@ -402,12 +414,7 @@ static int udpmc_recv_single(udpmc_t *u, fw_can_frame_t *frame, int64_t timeout_
 static int fill_ring(udpmc_t *u)
 {
     for (unsigned k = 0; k < UDPMC_BATCH; k++) {
-        u->iov[k] = (struct iovec){ .iov_base = u->buf[k], .iov_len = sizeof u->buf[k] };
-        memset(&u->msgs[k], 0, sizeof u->msgs[k]);
-        u->msgs[k].msg_hdr.msg_name = &u->from[k];
-        u->msgs[k].msg_hdr.msg_namelen = sizeof u->from[k];
-        u->msgs[k].msg_hdr.msg_iov = &u->iov[k];
-        u->msgs[k].msg_hdr.msg_iovlen = 1;
+        u->msgs[k].msg_hdr.msg_namelen = sizeof u->from[k];   /* the kernel wrote the last one */
     }
     for (;;) {
         int n = recvmmsg(u->rx, u->msgs, UDPMC_BATCH, MSG_DONTWAIT | MSG_TRUNC, NULL);
