@@ -394,10 +394,10 @@ def sec_realtime(args) -> dict:
         bus.shutdown()
     period_us = 1e6 / float(config.rates()["control_hz"])
     fw, pl = read_json(fj), read_json(pj)
-    both = sorted([round(t, 3), "fw", us] for t, us in fw["missed_at"]) + \
-        sorted([round(t, 3), "plant", us] for t, us in pl["missed_at"])
+    both = sorted([[round(t, 4), "fw", us] for t, us in fw["missed_at"]] +
+                  [[round(t, 4), "plant", us] for t, us in pl["missed_at"]])
     return {"seconds": round(t1 - t0, 1), "rate_hz": config.rates()["control_hz"],
-            "missed_at": sorted(both),
+            "missed_at": both, "stalls": stall_episodes(both),
             "firmware": hist_stats(fw["lateness_us"], period_us),
             "plant": hist_stats(pl["lateness_us"], period_us)
             | {"slips": pl["resyncs"] - pl["mark"].get("resyncs", 0),
@@ -405,6 +405,23 @@ def sec_realtime(args) -> dict:
             "cpu_pct": cpu_pct, "host_frames_per_s": round(frames / (t1 - t0)),
             "scheduling": sched, "bus_load_measured_pct": round(load.percent, 2),
             "bus_frames_per_s": round(load.frames_per_s)}
+
+
+def stall_episodes(missed: list, gap_s: float = 0.2) -> dict:
+    """Missed ticks grouped into episodes (misses less than gap_s apart); an
+    episode in which firmware and plant, on different CPUs, both missed is
+    the machine stopping them both (here: the VM's CPU quota, or another
+    job), not either loop being slow."""
+    eps: list[list] = []
+    for ev in missed:
+        if eps and ev[0] - eps[-1][-1][0] < gap_s:
+            eps[-1].append(ev)
+        else:
+            eps.append([ev])
+    shared = [e for e in eps if {w for _, w, _ in e} == {"fw", "plant"}]
+    return {"episodes": len(eps), "both_processes": len(shared),
+            "misses_in_those": sum(len(e) for e in shared),
+            "longest_ms": round(max((us for e in eps for *_, us in e), default=0) / 1000, 1)}
 
 
 def sec_busload(args) -> dict:
@@ -525,6 +542,10 @@ def table(res: dict) -> str:
             row(f"realtime {who}", f"{r['missed']}/{r['ticks']} missed",
                 f"{r['missed_pct']:g} %, jitter p99 {r['jitter_p99_us']} us, max "
                 f"{r['jitter_max_us']} us  " + target(ok))
+        st = rt["stalls"]
+        row("realtime stalls", f"{st['both_processes']}/{st['episodes']} shared",
+            f"episodes of missed ticks hitting firmware and plant at once ({st['misses_in_those']} "
+            f"misses), longest {st['longest_ms']} ms")
         c = rt["cpu_pct"]
         row("cpu_pct realtime", ", ".join(f"{n} {p:g}" for n, p in c.items()),
             target(c["host"] <= TARGETS["host_cpu_pct_realtime"]))
