@@ -4,7 +4,7 @@ path, with 30 kg, gravity compensation on, feed-forward off and on, for the
 seed's Table 8 and the tuned 30 kg gains. Tail: settling time (2 % of the
 move) counted from the end of the set point's move.
 
-    flock /work/.cpu.lock make bench-ff
+    make bench-ff
 """
 
 from __future__ import annotations

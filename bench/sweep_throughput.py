@@ -3,7 +3,7 @@ same 8 trials (each: a step of every joint, 3 s windows, and the demo path)
 on 1 worker, on the local pool (as many workers as cores) and as Ray tasks
 (--ray local, which includes starting Ray). Run it under the shared CPU lock:
 
-    flock /work/.cpu.lock make bench-sweep
+    make bench-sweep
 """
 
 from __future__ import annotations

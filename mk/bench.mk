@@ -1,20 +1,36 @@
-# mk/bench.mk: benchmarks (numbers for the notes; never timed tests).
-#   make bench            all of them
+# mk/bench.mk: benchmarks (numbers for notes and the README, never timed tests).
+#   make bench            one table, every figure measured in one run (<= 5 min):
+#                         bench/bench.py -> build/bench.json (see README "Benchmarks")
+#   make bench-ablation   each optimisation's before/after: the lockstep loop with
+#                         one old path at a time (ARMHIL_OLD_PATHS), side by side
+#   make bench-lockstep   only the lockstep loop section (baseline, untraced, traced)
 #   make bench-steps      step-response metrics per joint and gain preset, on the plant
-#   make bench-lockstep   lockstep loop speed (simulated ticks per wall second)
-#   make bench-kin        kinematics ns per call: fixed-point core vs double C
-#                         (libm) vs numpy
+#   make bench-kin        kinematics ns per call: fixed-point core vs double C (libm) vs numpy
 #   make bench-sweep      trials per minute: 1 worker, the local pool, Ray local
 #   make bench-ff         the feed-forward and the 30 kg settling tail
 #   make busload          (mk/protocol.mk) computed bus load
-.PHONY: bench bench-steps bench-lockstep bench-kin bench-sweep bench-ff
-bench: bench-kin bench-steps bench-lockstep busload
+# BENCH_ARGS passes options to bench/bench.py (e.g. --only loop --rounds 3).
+BENCH_ARGS ?=
+BENCH_NS   := $(NS) run --pidfile $(BUILD)/bench-netns.pid --
+BENCH_BINS := $(BUILD)/bench_kin $(BUILD)/bench_tick $(BUILD)/rtt_probe
+# the CAN link alone (the round-trip probe is a port of its own, without the controller)
+BENCH_LINK_SRCS := $(addprefix $(PORT_DIR)/,can_link.c can_socketcan.c can_udpmc.c \
+                     pycan_msgpack.c netguard.c)
+
+.PHONY: bench bench-ablation bench-steps bench-lockstep bench-bins bench-kin bench-sweep bench-ff
+bench-bins: $(BENCH_BINS)
+
+bench: all $(BENCH_BINS)
+	$(BENCH_NS) $(BIN)/python bench/bench.py $(BENCH_ARGS)
+
+bench-ablation: all $(BENCH_BINS)
+	$(BENCH_NS) $(BIN)/python bench/bench.py --ablation $(BENCH_ARGS)
+
+bench-lockstep: all $(BENCH_BINS)
+	$(BENCH_NS) $(BIN)/python bench/bench.py --only loop $(BENCH_ARGS)
 
 bench-steps: all
-	$(NS) run --pidfile $(BUILD)/bench-netns.pid -- $(BIN)/python bench/step_table.py --json $(BUILD)/step_table.json
-
-bench-lockstep: all
-	$(NS) run --pidfile $(BUILD)/bench-netns.pid -- $(BIN)/python bench/lockstep_speed.py
+	$(BENCH_NS) $(BIN)/python bench/step_table.py --json $(BUILD)/step_table.json
 
 # The C timing driver links the native core; the double-precision build of
 # the same algorithm (bench/kin_double.c) is compiled alongside.
@@ -24,6 +40,17 @@ $(BUILD)/bench_kin: bench/bench_kin.c bench/kin_double.c $(native_LIB)
 
 bench-kin: $(BUILD)/bench_kin $(BUILD)/libfwcore.so $(STAMP)
 	$(BIN)/python bench/bench_kin.py --driver $(BUILD)/bench_kin
+
+# One control step and one goal, timed in C on the native core.
+$(BUILD)/bench_tick: bench/bench_tick.c $(native_LIB)
+	$(CC) -std=c11 -O2 -D_POSIX_C_SOURCE=199309L $(WARN) $(CORE_INC) -o $@ \
+	    bench/bench_tick.c $(native_LIB) -lm
+
+# The firmware's round trip, on the firmware's own link code and generated codec.
+$(BUILD)/rtt_probe: bench/rtt_probe.c $(BENCH_LINK_SRCS) $(BUILD)/native/gen/arm.o \
+                    $(wildcard $(PORT_DIR)/*.h)
+	$(CC) -std=c11 -D_GNU_SOURCE $(CFLAGS) $(WARN) $(CORE_INC) -I$(PORT_DIR) -o $@ \
+	    bench/rtt_probe.c $(BENCH_LINK_SRCS) $(BUILD)/native/gen/arm.o
 
 # armtune makes its own private namespaces: no armhil-ns prefix
 bench-sweep: all

@@ -293,6 +293,17 @@ static void on_param_get(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, const fw_can_fr
     param_ack(cfg, c, out, m.pg_seq, m.pg_joint, m.pg_param, r, v);
 }
 
+unsigned fw_ctrl_rx_filter(const fw_ctrl_cfg_t *cfg, uint32_t id[FW_CTRL_RX_FILTERS],
+                           uint32_t mask[FW_CTRL_RX_FILTERS])
+{
+    FW_ASSERT(cfg != NULL && id != NULL && mask != NULL);
+    id[0] = cfg->node_id & FW_NODE_MASK;      /* any base id of this node */
+    mask[0] = FW_NODE_MASK;
+    id[1] = ARM_ESTOP_FRAME_ID;               /* the broadcast e-stop (node 0) */
+    mask[1] = 0x7FFu;
+    return FW_CTRL_RX_FILTERS;
+}
+
 /* ---- dispatch ------------------------------------------------------------ */
 
 typedef void (*handler_t)(const fw_ctrl_cfg_t *, fw_ctrl_t *, const fw_can_frame_t *,

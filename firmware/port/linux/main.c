@@ -16,14 +16,17 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <time.h>
 
 #include "can_link.h"
 #include "fw/ctrl.h"
 #include "options.h"
 
-static volatile sig_atomic_t g_stop;
+static volatile sig_atomic_t g_stop, g_mark;
 static void on_signal(int sig) { (void)sig; g_stop = 1; }
+/* SIGUSR1: a benchmark's measuring window starts now (--stats-json). */
+static void on_mark(int sig) { (void)sig; g_mark = 1; }
 
 static int64_t now_ns(void)
 {
@@ -60,6 +63,78 @@ static int64_t sync_phase(int64_t next, int64_t t_rx, int64_t period)
     return next - slew;
 }
 
+/* ---- run statistics (--stats-json) -----------------------------------------
+ * Real time: how late each timer tick started after its slot (1 us bins, the
+ * last one open-ended), and the ticks that started more than a period late
+ * (a missed deadline). Written once, at exit, for benchmarks. */
+#define LATE_BINS 20000
+static uint32_t g_late_us[LATE_BINS];
+
+#define MISSED_LOG 200
+typedef struct {
+    uint64_t ticks;        /* real time: timer ticks run */
+    uint64_t missed;       /* ...that started more than one period after their slot */
+    uint64_t frames_tx;    /* frames handed to the link */
+    uint64_t send_errors;
+    int64_t t_start_ns, t_end_ns;   /* since start, or since the last SIGUSR1 */
+    uint32_t steps0, frames_rx0;    /* the core's counters at that moment */
+    int64_t missed_at_ns[MISSED_LOG], missed_late_us[MISSED_LOG];   /* the first missed ticks */
+} run_stats_t;
+
+/* A measuring window starts now: counters and histogram from zero. */
+static void mark_stats(run_stats_t *st, const fw_ctrl_t *c, int64_t now)
+{
+    memset(g_late_us, 0, sizeof g_late_us);
+    *st = (run_stats_t){.t_start_ns = now, .steps0 = c->steps, .frames_rx0 = c->cnt.frames_rx};
+}
+
+static void note_lateness(run_stats_t *st, int64_t now, int64_t late_ns, int64_t period_ns)
+{
+    int64_t us = late_ns / 1000;
+    g_late_us[us < 0 ? 0 : us >= LATE_BINS ? LATE_BINS - 1 : us]++;
+    st->ticks++;
+    if (late_ns > period_ns) {
+        if (st->missed < MISSED_LOG) {
+            st->missed_at_ns[st->missed] = now;
+            st->missed_late_us[st->missed] = us;
+        }
+        st->missed++;
+    }
+}
+
+static void write_stats(const char *path, const run_stats_t *st, const fw_ctrl_t *c,
+                        bool lockstep, uint32_t rate_hz)
+{
+    FILE *f = fopen(path, "w");
+    if (f == NULL) {
+        fprintf(stderr, "armfw: cannot write %s: %s\n", path, strerror(errno));
+        return;
+    }
+    fprintf(f, "{\"mode\": \"%s\", \"rate_hz\": %u, \"wall_s\": %.6f, \"t_start_s\": %.6f, "
+            "\"ticks\": %llu, \"missed\": %llu, \"steps\": %u, \"deadline_misses\": %u, "
+            "\"frames_rx\": %u, \"frames_rejected\": %u, \"frames_tx\": %llu, "
+            "\"send_errors\": %llu, \"lateness_us\": {",
+            lockstep ? "lockstep" : "realtime", rate_hz,
+            (double)(st->t_end_ns - st->t_start_ns) * 1e-9, (double)st->t_start_ns * 1e-9,
+            (unsigned long long)st->ticks, (unsigned long long)st->missed, c->steps - st->steps0,
+            c->cnt.deadline_misses, c->cnt.frames_rx - st->frames_rx0, c->cnt.frames_rejected,
+            (unsigned long long)st->frames_tx, (unsigned long long)st->send_errors);
+    const char *sep = "";
+    for (int k = 0; k < LATE_BINS; k++) {
+        if (g_late_us[k] != 0u) {
+            fprintf(f, "%s\"%d\": %u", sep, k, g_late_us[k]);
+            sep = ", ";
+        }
+    }
+    fputs("}, \"missed_at\": [", f);
+    for (uint64_t k = 0; k < st->missed && k < MISSED_LOG; k++) {
+        fprintf(f, "%s[%.6f, %lld]", k ? ", " : "", (double)st->missed_at_ns[k] * 1e-9,
+                (long long)st->missed_late_us[k]);
+    }
+    fputs("]}\n", f);
+    fclose(f);
+}
+
 int main(int argc, char **argv)
 {
     static fw_ctrl_cfg_t cfg;
@@ -87,11 +162,33 @@ int main(int argc, char **argv)
         fprintf(stderr, "armfw: %s\n", err[0] ? err : "cannot open CAN link");
         return 1;
     }
+    /* Only this node's frames and the broadcast e-stop reach the core
+     * (fw_ctrl_on_frame ignores every other node's): the link drops the rest,
+     * in the kernel where it can. */
+    uint32_t ids[FW_CTRL_RX_FILTERS], masks[FW_CTRL_RX_FILTERS];
+    const unsigned nf = fw_ctrl_rx_filter(&cfg, ids, masks);
+    fw_link_filter_t rx_filter[FW_CTRL_RX_FILTERS];
+    for (unsigned k = 0; k < nf; k++) {
+        rx_filter[k] = (fw_link_filter_t){.id = ids[k], .mask = masks[k]};
+    }
+    const int frc = fw_link_set_filter(link, rx_filter, nf);
+    if (frc != 0) {
+        fprintf(stderr, "armfw: warning: no receive filter (%s); every frame is read\n",
+                strerror(-frc));
+    }
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_signal;
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+    sa.sa_handler = on_mark;
+    sigaction(SIGUSR1, &sa, NULL);
+    if (!lockstep) {
+        /* The loop sleeps in ppoll until its next slot; a normal task's
+         * default 50 us timer slack would be added to every tick's lateness.
+         * (SCHED_FIFO tasks have none; this is for unprivileged runs.) */
+        (void)prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+    }
 
     if (!quiet) {
         fprintf(stderr, "armfw: node %u, %s at %u Hz, on %s\n", (unsigned)cfg.node_id,
@@ -103,11 +200,16 @@ int main(int argc, char **argv)
     fw_outbox_t out = {.count = 0};
     const int64_t period_ns = 1000000000LL / cfg.rate_hz;
     int64_t next = now_ns() + period_ns;
+    run_stats_t st = {.t_start_ns = now_ns()};
     int rc = 0;
     uint8_t last_enc_tick = 0;
     bool had_encoder = false;
 
     while (!g_stop) {
+        if (g_mark) {
+            g_mark = 0;
+            mark_stats(&st, &ctrl, now_ns());
+        }
         const int64_t now = now_ns();
         int64_t wait_us = lockstep ? 100000 : (next - now) / 1000;
         if (wait_us < 0) {
@@ -131,6 +233,8 @@ int main(int argc, char **argv)
             break;
         }
         if (!lockstep && now_ns() >= next) {
+            const int64_t t_tick = now_ns();
+            note_lateness(&st, t_tick, t_tick - next, period_ns);
             fw_ctrl_tick(&cfg, &ctrl, &out);
             next += period_ns;
             if (now_ns() > next + period_ns) {
@@ -138,12 +242,20 @@ int main(int argc, char **argv)
                 next = now_ns() + period_ns; /* resynchronise, do not burst */
             }
         }
-        for (uint8_t k = 0; k < out.count; k++) {
-            if (fw_link_send(link, &out.frame[k]) != 0) {
+        if (out.count > 0u) {
+            /* one system call for the step's frames (torque first: the plant waits for it) */
+            const unsigned failed = (unsigned)fw_link_send_many(link, out.frame, out.count);
+            for (unsigned k = 0; k < failed; k++) {
                 fw_ctrl_count_send_error(&ctrl);
             }
+            st.send_errors += failed;
+            st.frames_tx += out.count;
         }
         out.count = 0;
+    }
+    st.t_end_ns = now_ns();
+    if (args.stats_json != NULL) {
+        write_stats(args.stats_json, &st, &ctrl, lockstep, cfg.rate_hz);
     }
     if (!quiet) {
         fprintf(stderr, "armfw: stopped: %u frames in, %u rejected, %u encoder frames lost, "

@@ -11,7 +11,7 @@
 
 #include "fw/ctrl.h"
 
-enum { O_CAN = 256, O_ALLOW, O_QUIET, O_HELP, O_DESCRIBE, O_JSON, O_PRINT,
+enum { O_CAN = 256, O_ALLOW, O_QUIET, O_HELP, O_DESCRIBE, O_JSON, O_PRINT, O_STATS,
        O_TABLE = 1000, O_NEGATED = 2000 };
 
 #define MAX_OPTIONS 256
@@ -182,6 +182,7 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
         {"quiet", no_argument, 0, O_QUIET}, {"help", no_argument, 0, O_HELP},
         {"describe-config", no_argument, 0, O_DESCRIBE}, {"json", no_argument, 0, O_JSON},
         {"print-config", no_argument, 0, O_PRINT},
+        {"stats-json", required_argument, 0, O_STATS},
     };
     for (unsigned k = 0; k < sizeof port / sizeof port[0]; k++) {
         opts[n++] = port[k];
@@ -231,6 +232,7 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
         case O_DESCRIBE: args->action = ARMFW_DESCRIBE; break;
         case O_JSON: args->json = true; break;
         case O_PRINT: args->action = ARMFW_PRINT; break;
+        case O_STATS: args->stats_json = optarg; break;
         default:
             fputs("armfw: see armfw --help\n", stderr);
             return 2;
@@ -318,6 +320,7 @@ void armfw_usage(FILE *to)
           "  --quiet                no start-up line\n"
           "  --describe-config      print the option table as JSON (what the launcher reads)\n"
           "  --print-config         print the configuration these options give, as JSON\n"
+          "  --stats-json FILE      at exit, the run's timing (lateness histogram, misses) as JSON\n"
           "configuration (defaults: configs/*.toml when armfw was built; units and\n"
           "ranges: the firmware core's; V,V,V: one per joint, or one for all):\n", to);
     for (unsigned i = 0; i < armfw_option_count; i++) {

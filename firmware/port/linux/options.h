@@ -51,6 +51,7 @@ typedef struct {
     bool allow_real_network;
     bool quiet;
     bool json;
+    const char *stats_json; /* --stats-json FILE: the run's timing at exit (benchmarks) */
 } armfw_args_t;
 
 /* Parses argv: *cfg starts as fw_ctrl_cfg_default() and gets every option

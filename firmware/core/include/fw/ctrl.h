@@ -198,6 +198,15 @@ void fw_ctrl_on_frame(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c,
 /* One timer tick: see the timing modes above. */
 void fw_ctrl_tick(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_outbox_t *out);
 
+/* The frames this controller reads, as (id, mask) pairs for a port's CAN
+ * receive filter (standard ids; a frame passes if (frame id & mask) == id
+ * for any pair): this node's ids, and the e-stop of node 0 (every arm).
+ * Everything else fw_ctrl_on_frame would only count and drop. Returns the
+ * number of pairs written (FW_CTRL_RX_FILTERS). */
+#define FW_CTRL_RX_FILTERS 2u
+unsigned fw_ctrl_rx_filter(const fw_ctrl_cfg_t *cfg, uint32_t id[FW_CTRL_RX_FILTERS],
+                           uint32_t mask[FW_CTRL_RX_FILTERS]);
+
 /* The port's reports, counted into FW_COUNTERS:
  *   undecodable   something off the bus that is not a CAN frame at all (an
  *                 undecodable datagram): counted as received and rejected
