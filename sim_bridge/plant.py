@@ -235,13 +235,15 @@ class Plant:
         return out
 
     def joint_angles(self) -> tuple[float, float, float]:
-        """joint_positions() as a tuple of floats (one PyBullet call, no array)."""
+        """The joint angles as a tuple of floats (one PyBullet call, no array):
+        what the encoder frame carries. A subclass that models the encoder
+        (noise, quantisation) overrides this one method."""
         st = p.getJointStates(self.body, self.joint_ids, physicsClientId=self._cid)
         return st[0][0], st[1][0], st[2][0]
 
     def joint_positions(self) -> np.ndarray:
-        st = p.getJointStates(self.body, self.joint_ids, physicsClientId=self._cid)
-        return np.array([s[0] for s in st])
+        """joint_angles() as an array."""
+        return np.array(self.joint_angles())
 
     def joint_velocities(self) -> np.ndarray:
         st = p.getJointStates(self.body, self.joint_ids, physicsClientId=self._cid)

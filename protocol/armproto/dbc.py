@@ -45,6 +45,25 @@ def frame_id(name: str, node: int) -> int:
     return db().get_message_by_name(name).frame_id | node
 
 
+#: A frame whose DBC cycle time (GenMsgCycleTime) is below this is a stream
+#: (every tick or every few ticks); at or above it, a heartbeat.
+STREAM_CYCLE_MS = 100
+
+
+@lru_cache(maxsize=1)
+def answer_filters() -> tuple[dict, ...]:
+    """python-can filters that pass every frame of every node except the
+    streams (ENCODER_FEEDBACK, TORQUE_SETPOINT, SETPOINT_TRACE, PLANT_EE, as
+    the DBC's cycle times say): what a command that only waits for answers and
+    heartbeats reads. On udp_multicast armproto.bus.open_bus also drops the
+    rest in the kernel, so a lockstep run at full speed cannot crowd an answer
+    out of the socket's queue."""
+    mask = 0x7FF & ~NODE_MASK
+    return tuple({"can_id": m.frame_id, "can_mask": mask, "extended": False}
+                 for m in db().messages
+                 if not 0 < (m.cycle_time or 0) < STREAM_CYCLE_MS)
+
+
 def signal(message: str, name: str) -> cantools.database.can.Signal:
     return db().get_message_by_name(message).get_signal_by_name(name)
 

@@ -47,13 +47,15 @@ class FakeFirmware(threading.Thread):
 
     def run(self):
         t_listen = time.monotonic() + self.start_delay_s
-        while not self.stop_evt.is_set():
+        while True:
             try:
                 msg = self.bus.recv(timeout=0.05)
             except can.CanOperationError:   # a datagram python-can cannot unpack
                 self.undecodable += 1
                 continue
             if msg is None:
+                if self.stop_evt.is_set():   # asked to stop and the socket is drained
+                    break
                 continue
             d = protocol.decode(msg, NODE)
             if d is None:
@@ -75,5 +77,7 @@ class FakeFirmware(threading.Thread):
         return self
 
     def __exit__(self, *exc):
+        """Stops once every frame already sent to it has been read (the plant's
+        last encoder frame included), so the record is complete."""
         self.stop_evt.set()
-        self.join(2.0)
+        self.join(10.0)

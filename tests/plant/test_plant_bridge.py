@@ -29,7 +29,6 @@ def test_lockstep_one_tick_per_answer_wraps_and_sends_ee(robot_cfg, bus_factory)
     n = 300
     with Plant(robot_cfg) as plant, FakeFirmware(fw_bus) as fw:
         stats = run_bridge(plant_bus, plant, node=NODE, lockstep=True, duration_s=n * 1e-3, ee_divider=10)
-        time.sleep(0.1)   # let the last frames reach the firmware thread
         q_end = plant.joint_positions()
         assert plant.ticks == n and stats.ticks == n and stats.torque_applied == n
     assert stats.stale_torque == 0 and stats.resends == 0

@@ -269,3 +269,36 @@ def test_open_bus_puts_can_filters_into_the_kernel(group_port):
     finally:
         bus.shutdown()
         plain.shutdown()
+
+
+def test_answer_filters_drop_every_stream_in_the_kernel_and_nothing_else(group_port):
+    """armproto.dbc.answer_filters on open_bus: of one frame of every DBC
+    message for every node, the socket itself (python-can's user-space filter
+    bypassed) holds exactly the non-stream ones; the stream set is the DBC's
+    cycle times (< STREAM_CYCLE_MS), not a list."""
+    group, port = group_port
+    rx = open_bus("udp_multicast", group, port=port, allow_real_network=True,
+                  can_filters=list(protocol.answer_filters()))
+    tx = stock_bus(group, port)
+    streams = {m.name for m in protocol.db().messages
+               if 0 < (m.cycle_time or 0) < protocol.STREAM_CYCLE_MS}
+    assert streams == {"ENCODER_FEEDBACK", "TORQUE_SETPOINT", "SETPOINT_TRACE", "PLANT_EE"}
+    try:
+        sent = []
+        for m in protocol.db().messages:
+            for node in (0, 1, protocol.NODE_MASK):
+                fid = m.frame_id | node
+                tx.send(can.Message(arbitration_id=fid, is_extended_id=False, data=bytes(m.length)))
+                sent.append((fid, m.name))
+        sock = rx._multicast._socket
+        sock.settimeout(0.3)
+        got = []
+        try:
+            while True:
+                got.append(pycan_wire.unpack(sock.recv(4096))[0])
+        except (socket.timeout, BlockingIOError):
+            pass
+        assert got == [fid for fid, name in sent if name not in streams]
+    finally:
+        tx.shutdown()
+        rx.shutdown()

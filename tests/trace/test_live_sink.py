@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from armproto.bus import open_bus
+from armproto.dbc import answer_filters
 from armhil.canlog import Tap
 from armhil.client import send_goal
 from armhil.trace import Tracer
@@ -30,7 +31,11 @@ def test_live_trace_reaches_a_grpc_sink_while_the_run_goes_on(make_stack, tmp_pa
                             stderr=subprocess.DEVNULL)
     try:
         wait_listening(port, sink)
-        stack, bus = make_stack(lockstep=True)
+        stack, _ = make_stack(lockstep=True)
+        # the goals' bus reads answers only, as armctl goal does: left unread
+        # for seconds while lockstep runs at full speed, an unfiltered socket
+        # overflows and may lose a GOAL_STATUS
+        bus = open_bus(stack.interface, stack.channel, can_filters=list(answer_filters()))
         tap_bus = open_bus(stack.interface, stack.channel)
         tracer = Tracer(tmp_path / "file.rrd", connect_url=grpc_url(port), node=stack.node)
         tap = Tap(tap_bus, [tracer])
@@ -48,6 +53,7 @@ def test_live_trace_reaches_a_grpc_sink_while_the_run_goes_on(make_stack, tmp_pa
         finally:
             tap.close()
             tap_bus.shutdown()
+            bus.shutdown()
     finally:
         if sink.poll() is None:
             sink.kill()

@@ -183,7 +183,7 @@ def _noisy_plant_class():
     from sim_bridge.plant import Plant   # pybullet is imported here
 
     class TrialPlant(Plant):
-        """The plant; its encoder (joint_positions, what run_bridge sends) adds
+        """The plant; its encoder (joint_angles, what run_bridge sends) adds
         seeded Gaussian noise indexed by the bus tick, so that a resent frame
         carries the same reading. true_positions() is the noise-free state."""
 
@@ -193,13 +193,14 @@ def _noisy_plant_class():
                            if sigma_rad > 0 else None)
 
         def true_positions(self) -> np.ndarray:
-            return super().joint_positions()
+            return np.array(super().joint_angles())
 
-        def joint_positions(self) -> np.ndarray:
-            q = super().joint_positions()
-            if self._noise is not None:
-                q = q + self._noise[min(self.noise_index, len(self._noise) - 1)]
-            return q
+        def joint_angles(self) -> tuple[float, float, float]:
+            q = super().joint_angles()
+            if self._noise is None:
+                return q
+            n = self._noise[min(self.noise_index, len(self._noise) - 1)]
+            return q[0] + float(n[0]), q[1] + float(n[1]), q[2] + float(n[2])
 
     return TrialPlant
 

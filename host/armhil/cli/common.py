@@ -172,6 +172,11 @@ def join_stack_namespace(args, argv: list[str]) -> None:
                        sys.executable, "-m", "armhil.cli.main", *argv])
 
 
-def open_bus(args):
+def open_bus(args, streams: bool = True):
+    """The command's bus. streams=False: answers and heartbeats only
+    (armproto.dbc.answer_filters), for commands that never read the per-tick
+    frames."""
     from armproto.bus import open_bus as _open
-    return _open(args.interface, args.channel, allow_real_network=args.allow_real_network)
+    from armproto.dbc import answer_filters
+    kw = {} if streams else {"can_filters": list(answer_filters())}
+    return _open(args.interface, args.channel, allow_real_network=args.allow_real_network, **kw)

@@ -175,7 +175,7 @@ def _do_gains(args) -> int:
             _print({j: {k: float(g[k][j]) for k in GAIN_NAMES} for j in range(3)}, False, indent="  ")
         return 0
     node = resolve_node(args)
-    with open_bus(args) as bus:
+    with open_bus(args, streams=False) as bus:
         if args.gains_cmd == "get":
             _print(_read_all(bus, node, args.timeout), args.json)
             return 0

@@ -77,7 +77,7 @@ def _do_goal(args) -> int:
                 text += f": ({args.x:.4f}, {args.y:.4f}, {args.z:.4f}) m"
             print(f"goal {goal_id} {text}", flush=True)
 
-    with open_bus(args) as bus:
+    with open_bus(args, streams=False) as bus:
         w = send_goal(bus, node, xyz, goal_id=goal_id, branch=args.branch,
                       move_time_s=args.move_time, line=args.line, wait=args.wait,
                       timeout_s=args.timeout, on_event=show)

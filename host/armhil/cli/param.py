@@ -76,7 +76,7 @@ def _do_param(args) -> int:
     if args.param_cmd == "set":
         param_value_q16(args.name, args.value)      # refuse what the firmware would: exit 2
     out = {}
-    with open_bus(args) as bus:
+    with open_bus(args, streams=False) as bus:
         for j in joints:
             if args.param_cmd == "set":
                 r = set_param(bus, node, j, args.name, args.value, seq=40 + j, timeout_s=args.timeout)

@@ -32,7 +32,7 @@ def _do_state(args) -> int:
     from ..explain import not_enabled, state_words, way_out
 
     node = resolve_node(args)
-    with open_bus(args) as bus:
+    with open_bus(args, streams=False) as bus:
         if args.state_cmd == "estop":
             res = send_estop(bus, node, args.timeout)
         else:

@@ -29,7 +29,7 @@ def _do_status(args) -> int:
     from ..explain import fault_text, state_words, way_out
 
     node = resolve_node(args)
-    with open_bus(args) as bus:
+    with open_bus(args, streams=False) as bus:
         s = read_status(bus, node, args.timeout)
         counters = read_counters(bus, node, args.timeout) if s else None
         plant = read_plant_status(bus, node, args.timeout) if s else None
