@@ -14,33 +14,57 @@ from helpers import built
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "check_floatfree.sh"
-needs_arm = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
+ARM_CC = os.environ.get("ARM_CC", "arm-none-eabi-gcc")     # as the script reads it
+needs_arm = pytest.mark.skipif(shutil.which(ARM_CC) is None,
                                reason="arm-none-eabi-gcc not installed (apt-get install "
                                       "gcc-arm-none-eabi): the Cortex-M half of the check needs it")
 
 
-@needs_arm
-def test_core_is_float_free(tmp_path):
+def _run(tmp_path, **env):
     r = subprocess.run([str(SCRIPT)], cwd=ROOT, capture_output=True, text=True,
-                       env=dict(os.environ, OUT=str(tmp_path / "out")))
+                       env=dict(os.environ, OUT=str(tmp_path / "out"), **env))
     print(r.stdout)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert "(TOTALS)" in r.stdout
-    # every source of the core was checked, the wire glue (proto.c) included
-    sources = sorted((ROOT / "firmware" / "core" / "src").glob("*.c"))
-    assert f"ok: {len(sources)} sources" in r.stdout
+    x86, _, arm = r.stdout.partition("== Cortex-M4")
+    return r, x86, arm
+
+
+def _sources():
+    # every source of the core, the wire glue (proto.c) included
+    return sorted((ROOT / "firmware" / "core" / "src").glob("*.c"))
+
+
+def test_core_is_float_free_on_x86(tmp_path):
+    """The x86-64 half needs only gcc and nm: it runs wherever the suite does
+    (exit 3 means it passed and the Cortex-M compiler is missing)."""
+    r, x86, _ = _run(tmp_path)
+    assert r.returncode in ((0,) if shutil.which(ARM_CC) else (3,)), r.stdout + r.stderr
+    assert f"ok: {len(_sources())} sources" in x86 and "FLOAT" not in x86
 
 
 @needs_arm
-def test_check_catches_a_double_comparison(tmp_path):
+def test_core_is_float_free_for_cortex_m4(tmp_path):
+    r, _, arm = _run(tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"ok: {len(_sources())} sources" in arm and "(TOTALS)" in arm
+
+
+def test_x86_check_catches_a_double_comparison(tmp_path):
     """The negative control: a comparison of double parameters compiles under
     -mgeneral-regs-only (it becomes a __gedf2 call) and must be caught."""
     src = tmp_path / "bad.c"
     src.write_text("int fw_bad(double a, double b) { return a >= b; }\n")
-    env = dict(os.environ, SRCS=str(src), OUT=str(tmp_path / "out"))
-    r = subprocess.run([str(SCRIPT)], cwd=ROOT, capture_output=True, text=True, env=env)
+    r, x86, arm = _run(tmp_path, SRCS=str(src))
     assert r.returncode == 1, r.stdout + r.stderr
-    assert "__gedf2" in r.stdout and "__aeabi_dcmpge" in r.stdout
+    assert "__gedf2" in x86
+
+
+@needs_arm
+def test_cortex_m4_check_catches_a_double_comparison(tmp_path):
+    src = tmp_path / "bad.c"
+    src.write_text("int fw_bad(double a, double b) { return a >= b; }\n")
+    r, _, arm = _run(tmp_path, SRCS=str(src))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "__aeabi_dcmpge" in arm
 
 
 needs_qemu = pytest.mark.skipif(shutil.which("qemu-arm") is None or shutil.which("arm-none-eabi-gcc") is None,

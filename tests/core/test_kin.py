@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes as C
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -34,6 +35,22 @@ BAND_M = 1e-3
 ROBOT = Robot()  # the coursework arm: l = 1, 1, 1 m, limits +-3.1415 rad
 LINKS = ROBOT.links_m
 WORST: dict[str, dict] = {}
+
+
+def documented_error() -> dict[str, float]:
+    """The error bounds fw/fixed.h states ("sin/cos: ... Error max 1.2e-9"),
+    read from the header, so the test holds the code to its own document."""
+    text = (ROOT / "firmware/core/include/fw/fixed.h").read_text()
+    blocks = re.split(r"^ \*   (?=[a-z0-9/]+: )", text, flags=re.M)[1:]
+    out = {}
+    for b in blocks:
+        m = re.search(r"Error max ([0-9.]+e-[0-9]+)", b)
+        if m:
+            out[b.split(":", 1)[0]] = float(m.group(1))
+    return out
+
+
+DOC = documented_error()
 
 
 def q28(a):
@@ -78,8 +95,9 @@ def test_fixed_math_error(rng):
     a = rng.integers(-2 ** 31, 2 ** 31, N, dtype=np.int64).astype(np.int32)
     s, c = fwcore.raw_sincos(a)
     x = a / 2 ** 28
-    record("sin", np.abs(s / 2 ** 30 - np.sin(x)), 5e-9, a)
-    record("cos", np.abs(c / 2 ** 30 - np.cos(x)), 5e-9, a)
+    assert set(DOC) == {"sin/cos", "atan2", "acos"}, DOC
+    record("sin", np.abs(s / 2 ** 30 - np.sin(x)), DOC["sin/cos"], a)
+    record("cos", np.abs(c / 2 ** 30 - np.cos(x)), DOC["sin/cos"], a)
 
     # atan2 over every magnitude: scale-free inputs, from tiny to full int32
     mag = np.exp(rng.uniform(0, math.log(2 ** 31 - 1), N))
@@ -92,12 +110,12 @@ def test_fixed_math_error(rng):
     # only inputs with >= 20 significant bits: below that the input itself
     # quantises the angle more coarsely than the function's error
     big = np.maximum(np.abs(y[keep]), np.abs(xx[keep])) >= 2 ** 20
-    record("atan2 (|v| >= 2^20)", e[big], 1e-7, np.stack([y[keep], xx[keep]], 1)[big], "rad")
+    record("atan2 (|v| >= 2^20)", e[big], DOC["atan2"], np.stack([y[keep], xx[keep]], 1)[big], "rad")
     assert np.all((t > -math.pi) & (t <= math.pi + 4e-9))
 
     cq = rng.integers(-2 ** 30, 2 ** 30 + 1, N).astype(np.int32)
     cq[:4] = [2 ** 30, -2 ** 30, 2 ** 30 - 1, 0]
-    record("acos", np.abs(fwcore.raw_acos(cq) / 2 ** 28 - np.arccos(cq / 2 ** 30)), 1e-7, cq, "rad")
+    record("acos", np.abs(fwcore.raw_acos(cq) / 2 ** 28 - np.arccos(cq / 2 ** 30)), DOC["acos"], cq, "rad")
     over = fwcore.raw_acos(np.array([2 ** 31 - 1, -2 ** 31, 2 ** 30 + 5], dtype=np.int32)) / 2 ** 28
     assert np.allclose(over, [0, math.pi, 0], atol=1e-8)
 

@@ -48,6 +48,95 @@ def test_demo_summary_and_recording(tmp_path, bus_channel):
     assert rows["/world/ee_trail"] > 100          # entity paths: host/armhil/trace_blueprint.py
 
 
+def goal_runs(log_path, goals, node: int) -> list[dict]:
+    """From the demo's CAN log alone, for each goal (its CART_GOAL frame, in
+    order) until the firmware's final GOAL_STATUS: "tip", the plant's tip
+    distance to the goal on every PLANT_EE (the plant's own forward
+    kinematics) as (simulated s since the goal frame, m); "motion_start" and
+    "motion_end", when the set point (SETPOINT_TRACE) first and last moved,
+    and "sp_start"/"sp_end" the set points then. Time in physics ticks, one per
+    ENCODER_FEEDBACK tick (a resend counted once)."""
+    import math
+
+    import can
+
+    from armproto import config
+    from armproto.dbc import codes, decode
+
+    dt = 1.0 / config.rates()["control_hz"]
+    accepted = codes("GOAL_STATUS", "GS_STATUS")["accepted"]
+    ticks, last_tick, sp, cur, out = 0, None, None, None, []
+    for msg in can.LogReader(str(log_path)):
+        d = decode(msg, node)
+        if d is None:
+            continue
+        name, s = d
+        if name == "ENCODER_FEEDBACK" and s["ENC_TICK"] != last_tick:
+            ticks, last_tick = ticks + 1, s["ENC_TICK"]
+        elif name == "CART_GOAL":
+            cur = {"id": int(s["GOAL_ID"]), "xyz": goals[len(out)], "t0": ticks, "tip": [],
+                   "motion_start": None, "motion_end": 0.0, "sp_start": sp, "sp_end": sp}
+        elif name == "SETPOINT_TRACE":
+            new = (s["SP_Q0"], s["SP_Q1"], s["SP_Q2"])
+            if cur is not None and new != sp:
+                t = (ticks - cur["t0"]) * dt
+                if cur["motion_start"] is None:
+                    cur["motion_start"], cur["sp_start"] = t, sp
+                cur["motion_end"], cur["sp_end"] = t, new
+            sp = new
+        elif name == "PLANT_EE" and cur is not None:
+            cur["tip"].append(((ticks - cur["t0"]) * dt,
+                               math.dist((s["EE_X"], s["EE_Y"], s["EE_Z"]), cur["xyz"])))
+        elif (name == "GOAL_STATUS" and cur is not None and int(s["GS_GOAL_ID"]) == cur["id"]
+              and int(s["GS_STATUS"]) != accepted):
+            out.append(cur)
+            cur = None
+    return out
+
+
+def test_demo_time_is_the_plants_time_to_reach(tmp_path, bus_channel):
+    """time_s in the summary is the firmware's figure: the start of the window
+    in which its motion has ended and its own kinematics of the encoder frames
+    put the tip within the reach tolerance. The plant's tip, read from the CAN
+    log with python-can and the DBC, must give the same time: the first
+    PLANT_EE after the motion's end from which the tip stays within the
+    tolerance -- to one PLANT_EE period, the goal frame's latency and the
+    quintic's last moments, which move the set point by less than the trace's
+    resolution (SETPOINT_TRACE is Q16: the motion's end is seen early by up
+    to T * (lsb/2 / (10 * D))^(1/3) for a move of D rad in T s)."""
+    import math
+
+    from armproto.dbc import signal
+
+    from armproto import config
+
+    log = tmp_path / "demo.log"
+    goals = [(1.2, 0.5, 1.4), (-0.5, 1.2, 1.5), (0.0, -2.0, 1.0)]
+    r, summary, _ = run_demo(tmp_path, bus_channel, "".join(f"{x},{y},{z}\n" for x, y, z in goals),
+                             "--canlog", str(log))
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = json.loads(summary.read_text())["goals"]
+    assert [g["status"] for g in rows] == ["reached"] * 3, rows
+    runs = goal_runs(log, goals, int(config.bus()["node"]))
+    assert len(runs) == 3
+    rates = config.rates()
+    tol = rates["motion"]["reach_tolerance_m"]
+    lsb = signal("SETPOINT_TRACE", "SP_Q0").scale
+    for row, run in zip(rows, runs):
+        tip = run["tip"]
+        assert row["time_s"] > 0.3 and run["motion_end"] > 0.3, (row, run["motion_end"])
+        move = max(abs(a - b) for a, b in zip(run["sp_end"], run["sp_start"]))
+        tail = (run["motion_end"] - run["motion_start"]) * (lsb / 2 / (10 * move)) ** (1 / 3)
+        slack = (rates["plant_ee_divider"] + 3) / rates["control_hz"] + tail
+        stays = [i for i, (t, _) in enumerate(tip)
+                 if t >= run["motion_end"] and all(d <= tol for _, d in tip[i:])]
+        assert stays, (row, tip[-5:])
+        t_plant = tip[stays[0]][0]
+        assert abs(row["time_s"] - t_plant) <= slack, (row, t_plant, run["motion_end"], slack)
+        # sharper than the settle window, so that a verdict timed at its end fails
+        assert not math.isnan(slack) and slack < rates["motion"]["settle_ticks"] / rates["control_hz"]
+
+
 def test_demo_fails_when_a_goal_does_not_finish(tmp_path, bus_channel):
     r, summary, _ = run_demo(tmp_path, bus_channel, "1.2,0.5,1.4\n", "--goal-timeout", "0.001")
     assert r.returncode == 1

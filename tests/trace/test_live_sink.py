@@ -48,7 +48,11 @@ def test_live_trace_reaches_a_grpc_sink_while_the_run_goes_on(make_stack, tmp_pa
             assert sink.wait(timeout=20) is not None
             w = send_goal(bus, stack.node, (0.5, -1.0, 1.8), goal_id=2, wait=True, timeout_s=60)
             assert [e.status for e in w.events] == ["accepted", "reached"]
-            # ... while the run goes on: frames still flow into the tracer.
+            # ... while the run goes on: frames still flow into the tracer
+            # (once the SDK has given up on the severed sink)
+            deadline = time.monotonic() + 60
+            while tracer.written["measured"] <= sent_before + 500 and time.monotonic() < deadline:
+                time.sleep(0.05)
             assert tracer.written["measured"] > sent_before + 500
         finally:
             tap.close()

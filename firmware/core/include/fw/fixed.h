@@ -22,7 +22,7 @@
  * (single-cycle 32x32->64 multiply, no 64-bit divider: __aeabi_ldivmod).
  *   sin/cos: quadrant reduction in Q56 (pi/2 to 2^-57) + Taylor polynomials to
  *     x^11 (sin) and x^12 (cos) by Horner in Q31 on |x| <= pi/4.
- *     Error max 1.1e-9 (~1 LSB Q30) over the whole int32 Q28 input range.
+ *     Error max 1.2e-9 (1.3 LSB of Q30) over the whole int32 Q28 input range.
  *     Cost 8.0 ns for the pair (libm sin + cos: 8.6 ns); 13 multiplies, no
  *     table, no division. Not chosen: CORDIC rotation (30 dependent steps,
  *     several times slower for the same error); a 256-entry table with
@@ -31,14 +31,14 @@
  *   atan2: hybrid CORDIC: 10 vectoring steps in int64 after normalising the
  *     inputs to 60 bits, then atan(u) = u - u^3/3 of the residual u = y/x
  *     (|u| < 2^-9, one 64-bit division); the steps are branch-free.
- *     Error max 3.6e-9 rad. Cost 27 ns (libm: 11 ns; with if/else steps
+ *     Error max 3.7e-9 rad (1 LSB of Q28). Cost 27 ns (libm: 11 ns; with if/else steps
  *     31 ns). Measured first and replaced: pure 30-step CORDIC in int32,
  *     error 2.2e-8 rad and 116 ns (its data-dependent branches mispredict;
  *     on an M4 without a 64-bit divider it is ~150 cycles with no libcall,
  *     the alternative to re-measure there).
  *   acos: atan2(sqrt((1 - c)(1 + c)), c); the product (1 - c)(1 + c) is exact
  *     in Q60, so nothing is lost near c = +-1 beyond acos' own conditioning.
- *     Error max 4.0e-9 rad; argument clamped to [-1, 1].
+ *     Error max 4.1e-9 rad (1.1 LSB of Q28); argument clamped to [-1, 1].
  *   sqrt: Newton iteration on 1/sqrt with a 12-entry seed table (multiplies
  *     only), then an exact correction: the result is round(sqrt(x)) exactly
  *     (checked against math.isqrt). Cost 10 ns. Measured first and replaced:
