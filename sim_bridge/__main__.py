@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -113,6 +114,8 @@ def _run(args) -> int:
             stats.mark_now()
 
     mode = "realtime" if not args.lockstep else "lockstep" if args.rtf is None else f"paced(rtf={args.rtf:g})"
+    if not args.lockstep:
+        _lock_memory_if_realtime()
     port = f":{args.port or config.bus().get('udp_port', 43113)}" if interface == "udp_multicast" else ""
     print(f"armhil-plant: mode={mode} bus={interface}:{channel}{port} node={node} "
           f"payload={plant.params.ee_mass_kg:g}kg home={[round(float(x), 4) for x in plant.home]} "
@@ -144,6 +147,22 @@ def _run(args) -> int:
         with open(args.stats_json, "w") as f:
             json.dump(stats.as_dict(), f, indent=1)
     return 0
+
+
+def _lock_memory_if_realtime() -> None:
+    """Given SCHED_FIFO (armhil.stack asks for it where permitted), keep every
+    page resident (mlockall; os has no binding for it): a page fault in the
+    loop is a late tick. Unprivileged runs are not asked (the lock would be
+    refused or capped by RLIMIT_MEMLOCK)."""
+    if os.sched_getscheduler(0) != os.SCHED_FIFO:
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    MCL_CURRENT, MCL_FUTURE = 1, 2
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+        print(f"armhil-plant: warning: memory not locked ({os.strerror(ctypes.get_errno())})",
+              file=sys.stderr, flush=True)
 
 
 def main(argv=None) -> int:

@@ -72,6 +72,18 @@ def plant_cmd(interface: str, channel: str, node: int, lockstep: bool,
 RT_PRIORITY = {"firmware": 20, "plant": 10}
 
 
+def _locked_text(pid: int) -> str:
+    """", memory locked" when the kernel says the process's pages are locked
+    (VmLck in /proc/PID/status)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmLck:"):
+                return ", memory locked" if int(line.split()[1]) > 0 else ""
+    except (OSError, ValueError, IndexError):
+        pass
+    return ""
+
+
 def _child_setup(name: str, realtime_sched: bool, lockstep_cpu: int | None = None):
     """Runs in each child before exec: die with the parent; in real-time mode
     ask for SCHED_FIFO and a CPU of its own (2+ cores: firmware on the last,
@@ -167,7 +179,7 @@ class Stack:
                 continue
             kind = {os.SCHED_FIFO: f"SCHED_FIFO {prio}", os.SCHED_RR: f"SCHED_RR {prio}"}.get(
                 pol, "normal (SCHED_OTHER)")
-            out[name] = f"{kind}, CPU {','.join(map(str, cpus))}"
+            out[name] = f"{kind}, CPU {','.join(map(str, cpus))}" + _locked_text(p.pid)
         return out
 
     def refuse_if_taken(self, bus: can.BusABC, listen_s: float = 0.3) -> None:

@@ -15,7 +15,9 @@
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <sched.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <sys/prctl.h>
 #include <time.h>
 
@@ -188,6 +190,12 @@ int main(int argc, char **argv)
          * default 50 us timer slack would be added to every tick's lateness.
          * (SCHED_FIFO tasks have none; this is for unprivileged runs.) */
         (void)prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+        /* Given real-time scheduling, keep every page resident too: a page
+         * fault in the loop is a missed tick. Without it (unprivileged), the
+         * lock would be refused or capped by RLIMIT_MEMLOCK: not asked. */
+        if (sched_getscheduler(0) == SCHED_FIFO && mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+            fprintf(stderr, "armfw: warning: memory not locked (%s)\n", strerror(errno));
+        }
     }
 
     if (!quiet) {
