@@ -19,6 +19,7 @@
 #   mk/bench.mk     bench, bench-kin, bench-steps, bench-lockstep
 #   mk/protocol.mk  protocol-doc, busload
 #   mk/vcan.mk      test-vcan
+#   mk/screenshot.mk  screenshot (a recording in the Rerun web viewer, headless)
 PY       ?= python3
 VENV     := .venv
 BIN      := $(VENV)/bin
@@ -59,7 +60,7 @@ $(STAMP): pyproject.toml
 firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so
 
 include mk/gen.mk mk/core.mk mk/port.mk mk/test.mk mk/checks.mk mk/fuzz.mk mk/bench.mk \
-        mk/protocol.mk mk/vcan.mk
+        mk/protocol.mk mk/vcan.mk mk/screenshot.mk
 
 test: all test-builds
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q

@@ -14,8 +14,9 @@
 # TCG (importing python-can ~10 s): the timeouts are generous, nothing is timed.
 #
 # Writes to build/ (mapped read-write into the guest): vcan_goals.csv,
-# vcan_demo.json, vcan_demo.rrd, vcan-pytest.log, vcan-demo.log, vcan-run/
-# (the guest's .run/: firmware.log, plant.log), vcan-vm-result.txt.
+# vcan_demo.json, vcan_demo.rrd, vcan-pytest.log, vcan-demo.log (and the
+# demo's firmware.log and plant.log where it says), vcan-vm-result.txt;
+# vcan-run/ is the guest's .run/.
 set -u
 cd "$(dirname "$0")/.."
 BIN=${BIN:-.venv/bin}
@@ -91,7 +92,7 @@ fi
 # -------------------------------------------------------------------- demo
 t0=$(date +%s)
 printf '1.2,0.5,1.4\n3,1,1\n' > "$BUILD/vcan_goals.csv"
-rm -f "$BUILD/vcan_demo.json" "$BUILD/vcan_demo.rrd" .run/firmware.log .run/plant.log
+rm -f "$BUILD/vcan_demo.json" "$BUILD/vcan_demo.rrd"
 before=$(vcan_packets)
 say "demo on vcan0: goals 1.2,0.5,1.4 (reachable) and 3,1,1 (unreachable) (timeout ${DEMO_TIMEOUT} s)"
 timeout -k 30 "$DEMO_TIMEOUT" "$BIN/python" -m armhil.stack demo --goals "$BUILD/vcan_goals.csv" \
@@ -99,8 +100,11 @@ timeout -k 30 "$DEMO_TIMEOUT" "$BIN/python" -m armhil.stack demo --goals "$BUILD
     > "$BUILD/vcan-demo.log" 2>&1
 rc=$?
 after=$(vcan_packets)
+# the firmware's and plant's logs: where the demo says it put them
+LOGS=$(sed -n 's/^demo: logs in //p' "$BUILD/vcan-demo.log" | tail -n 1)
+LOGS=${LOGS:-"(the demo printed no log directory)"}
 sed 's/^/  | /' "$BUILD/vcan-demo.log"
-for f in .run/firmware.log .run/plant.log; do
+for f in "$LOGS/firmware.log" "$LOGS/plant.log"; do
     [ -f "$f" ] && sed "s#^#  | $(basename "$f"): #" "$f"
 done
 say "vcan0 packets rx/tx before the demo: $before, after: $after"
@@ -108,11 +112,11 @@ problems=()
 [ $rc -eq 0 ] || problems+=("exit code $rc$([ $rc -eq 124 ] && echo " (timed out after ${DEMO_TIMEOUT} s)")")
 grep -q '^demo: lockstep stack on socketcan vcan0' "$BUILD/vcan-demo.log" \
     || problems+=("the demo did not pick socketcan vcan0")
-grep -q 'on socketcan:vcan0$' .run/firmware.log 2>/dev/null \
+grep -q 'on socketcan:vcan0$' "$LOGS/firmware.log" 2>/dev/null \
     || problems+=("firmware not on socketcan:vcan0")
-grep -q 'bus=socketcan:vcan0' .run/plant.log 2>/dev/null \
+grep -q 'bus=socketcan:vcan0' "$LOGS/plant.log" 2>/dev/null \
     || problems+=("plant not on socketcan:vcan0")
-stop=$(grep 'armfw: stopped:' .run/firmware.log 2>/dev/null | tail -n 1)
+stop=$(grep 'armfw: stopped:' "$LOGS/firmware.log" 2>/dev/null | tail -n 1)
 case "$stop" in
     *" 0 send errors"*) ;;
     "") problems+=("no firmware stop line") ;;
@@ -138,7 +142,7 @@ EOF
 if [ ${#problems[@]} -eq 0 ]; then
     record PASS demo "$verdict; $(( tx1 - tx0 )) frames on vcan0 ($(elapsed "$t0"))"
 else
-    record FAIL demo "$(IFS=';'; echo "${problems[*]}") ($BUILD/vcan-demo.log, $BUILD/vcan-run/)"
+    record FAIL demo "$(IFS=';'; echo "${problems[*]}") ($BUILD/vcan-demo.log, $LOGS/)"
 fi
 
 say "$passed passed, $failed failed"

@@ -312,12 +312,15 @@ def param_value_q16(name: str, value: float) -> int:
 
 
 def _param_exchange(bus, node, msg, joint, param, seq, timeout_s, what, tries=3):
-    """PARAM_SET/GET are idempotent, so a lost answer is simply asked again."""
+    """PARAM_SET/GET are idempotent, so a lost answer is simply asked again.
+    PARAM_ACK echoes the joint in a narrower field than the request's (the
+    DBC's PA_JOINT): compare it in that width."""
+    joint_mask = (1 << signal("PARAM_ACK", "PA_JOINT").length) - 1
     for _ in range(tries):
         bus.send(msg)
         a = _await(bus, node, "PARAM_ACK",
                    lambda s: int(s["PA_SEQ"]) == seq and int(s["PA_PARAM"]) == param
-                   and int(s["PA_JOINT"]) == joint & 15, timeout_s / tries)
+                   and int(s["PA_JOINT"]) == joint & joint_mask, timeout_s / tries)
         if a is not None:
             break
     if a is None:

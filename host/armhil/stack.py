@@ -329,6 +329,7 @@ def cmd_demo(args) -> int:
         print(f"demo: lockstep stack on {stack.interface} {stack.channel}, node {stack.node}, "
               f"gains {stack.gains_name}, payload {stack.payload if stack.payload is not None else robot['mass']['ee_mass_kg']} kg",
               flush=True)
+        print(f"demo: logs in {stack.log_dir}", flush=True)
         stack.start(bus)
         for k, xyz in enumerate(goals):
             row = run_goal(bus, stack.node, xyz, (k + 1) & 0xFF, args.goal_timeout, stack,

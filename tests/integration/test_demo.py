@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 from armhil import ROOT
 
@@ -29,6 +30,9 @@ def run_demo(tmp_path, bus_channel, goals_text, *extra, root=None):
 def test_demo_summary_and_recording(tmp_path, bus_channel):
     r, summary, rrd = run_demo(tmp_path, bus_channel, "1.2,0.5,1.4\n3,1,1\n\n-0.5,1.2,1.5\n")
     assert r.returncode == 0, r.stdout + r.stderr
+    logs = [line.removeprefix("demo: logs in ") for line in r.stdout.splitlines()
+            if line.startswith("demo: logs in ")]         # what scripts/vcan-vm-run.sh reads
+    assert len(logs) == 1 and "armfw: stopped:" in (Path(logs[0]) / "firmware.log").read_text()
     goals = json.loads(summary.read_text())["goals"]
     assert [g["goal"] for g in goals] == [[1.2, 0.5, 1.4], [3.0, 1.0, 1.0], [-0.5, 1.2, 1.5]]
     assert [g["status"] for g in goals] == ["reached", "rejected", "reached"]
