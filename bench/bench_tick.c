@@ -69,6 +69,14 @@ static void boot(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, uint8_t node)
     fw_ctrl_on_frame(cfg, c, &f, &out);
 }
 
+/* Encoder frames are packed ahead of each timed batch (packing is not the
+ * firmware's cost), all at the set point of the batch's start. The batch is
+ * short enough that the pose a new batch reports is a plausible step from the
+ * last one for the encoder-jump watchdog (on, as armfw boots): ENC_BATCH ticks
+ * at the motion's joint speed limit stay well under its threshold (both in
+ * configs/rates.toml; tests/bench/test_bench_drivers.py runs this). */
+#define ENC_BATCH 16
+
 static double time_steps(bool lockstep, long steps, uint8_t node)
 {
     static fw_ctrl_t c;
@@ -95,19 +103,19 @@ static double time_steps(bool lockstep, long steps, uint8_t node)
             fw_ctrl_on_frame(&cfg, &c, &gf, &out);
             out.count = 0;
         }
-        fw_can_frame_t batch[256];
-        for (int k = 0; k < 256; k++) {
+        fw_can_frame_t batch[ENC_BATCH];
+        for (int k = 0; k < ENC_BATCH; k++) {
             batch[k] = encoder_frame(&c, tick, node);   /* set point of the step before */
             tick = (uint8_t)((tick + 1u) & 0x7Fu);
         }
         const double t0 = now_ns();
-        for (int k = 0; k < 256; k++) {
+        for (int k = 0; k < ENC_BATCH; k++) {
             fw_ctrl_on_frame(&cfg, &c, &batch[k], &out);
             if (!lockstep) fw_ctrl_tick(&cfg, &c, &out);
             out.count = 0;
         }
         total += now_ns() - t0;
-        timed += 256;
+        timed += ENC_BATCH;
         if (c.state != FW_STATE_ENABLED) {
             fprintf(stderr, "bench_tick: fault %d during the run\n", (int)c.fault);
             exit(1);

@@ -16,7 +16,7 @@
 have = $(shell command -v $(firstword $(1)) 2>/dev/null)
 
 .PHONY: test-builds ctrl-testhook port-probes sanitize-test
-test-builds: ctrl-testhook port-probes sanitize-test \
+test-builds: ctrl-testhook port-probes sanitize-test bench-bins \
              $(if $(call have,$(ARM_CC)),$(BUILD)/arm/arm_kin_check) \
              $(if $(call have,$(FUZZ_CC)),fuzz-build)
 
