@@ -19,8 +19,6 @@ import base64
 import json
 import os
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -28,24 +26,9 @@ import time
 import urllib.parse
 from pathlib import Path
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_port(port: int, proc: subprocess.Popen, timeout_s: float = 30.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            sys.exit(f"screenshot: rerun exited with code {proc.returncode}")
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
-                return
-        except OSError:
-            time.sleep(0.2)
-    sys.exit(f"screenshot: nothing listens on 127.0.0.1:{port} after {timeout_s:g} s")
+from armhil import procs
+from armhil.trace_sinks import free_port, rerun_cli, wait_listening
+from armproto import ArmhilError
 
 
 class DevTools:
@@ -96,10 +79,7 @@ def main(argv=None) -> int:
         width, height = (int(v) for v in args.size.lower().split("x"))
     except ValueError:
         sys.exit(f"screenshot: --size must be WxH, got {args.size!r}")
-    rerun = args.rerun
-    if rerun is None:
-        import rerun_cli
-        rerun = str(Path(rerun_cli.__file__).parent / "rerun")
+    rerun = args.rerun or rerun_cli()
 
     grpc, web = free_port(), free_port()
     env = dict(os.environ, RERUN_APP_ONLY="true")
@@ -111,8 +91,11 @@ def main(argv=None) -> int:
     log = open(Path(profile) / "chromium.log", "w")
     chrome = None
     try:
-        wait_port(grpc, viewer)
-        wait_port(web, viewer)
+        try:
+            wait_listening(grpc, viewer, timeout_s=30)
+            wait_listening(web, viewer, timeout_s=30)
+        except ArmhilError as e:
+            sys.exit(f"screenshot: {e}")
         url = (f"http://127.0.0.1:{web}/?url="
                + urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc}/proxy", safe=""))
         to_r, to_w = os.pipe()      # we write, Chromium reads on fd 3
@@ -157,14 +140,7 @@ def main(argv=None) -> int:
         print(f"screenshot: {out} ({width}x{height}) of {rrd}")
         return 0
     finally:
-        for p in (chrome, viewer):
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-                try:
-                    p.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
+        procs.stop([chrome, viewer])
         shutil.rmtree(profile, ignore_errors=True)
 
 

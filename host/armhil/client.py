@@ -18,6 +18,8 @@ STATE_NAMES = names("FW_STATUS", "FS_STATE")
 BRANCHES = {k.removeprefix("elbow_"): v for k, v in codes("CART_GOAL", "GOAL_BRANCH").items()}
 #: JOINT_TARGET frames are answered with GOAL_STATUS ids from this base + JT_SEQ.
 JT_ID_BASE = int(db().dbc.attributes["JointTargetGoalIdBase"].value)
+#: PARAM_ACK echoes the request's joint in its narrower PA_JOINT field.
+PA_JOINT_MASK = (1 << signal("PARAM_ACK", "PA_JOINT").length) - 1
 
 
 def reason_name(code: int) -> str:
@@ -312,15 +314,12 @@ def param_value_q16(name: str, value: float) -> int:
 
 
 def _param_exchange(bus, node, msg, joint, param, seq, timeout_s, what, tries=3):
-    """PARAM_SET/GET are idempotent, so a lost answer is simply asked again.
-    PARAM_ACK echoes the joint in a narrower field than the request's (the
-    DBC's PA_JOINT): compare it in that width."""
-    joint_mask = (1 << signal("PARAM_ACK", "PA_JOINT").length) - 1
+    """PARAM_SET/GET are idempotent, so a lost answer is simply asked again."""
     for _ in range(tries):
         bus.send(msg)
         a = _await(bus, node, "PARAM_ACK",
                    lambda s: int(s["PA_SEQ"]) == seq and int(s["PA_PARAM"]) == param
-                   and int(s["PA_JOINT"]) == joint & joint_mask, timeout_s / tries)
+                   and int(s["PA_JOINT"]) == joint & PA_JOINT_MASK, timeout_s / tries)
         if a is not None:
             break
     if a is None:

@@ -13,10 +13,11 @@ from __future__ import annotations
 import hashlib
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 from armproto import ArmhilError
+
+from .trace_sinks import rerun_cli
 
 
 def manifest_path(rrd: str | Path) -> Path:
@@ -42,12 +43,6 @@ def write_manifest(rrd: str | Path, **counts) -> Path:
     tmp.write_text(json.dumps(doc, indent=1) + "\n")
     tmp.replace(out)
     return out
-
-
-def rerun_cli() -> str:
-    """The rerun binary of this environment (the venv's wrapper starts it)."""
-    exe = Path(sys.executable).with_name("rerun")
-    return str(exe) if exe.exists() else "rerun"
 
 
 def check(rrd: str | Path) -> list[str]:

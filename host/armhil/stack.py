@@ -42,6 +42,7 @@ from armproto.bus import open_bus, resolve
 from armproto.dbc import decode
 from armproto.ticks import DT_S
 
+from . import procs
 from .client import GoalWaiter, goal_frame, read_status, send_command
 from .events import EventReporter
 from .firmware_args import firmware_cmd
@@ -226,15 +227,7 @@ class Stack:
                 raise ArmhilError(f"{name} exited with code {p.returncode}: {tail}")
 
     def stop(self):
-        for p in self.procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in self.procs.values():
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        procs.stop(self.procs.values())
 
 
 def read_goals(path: str | Path) -> list[tuple[float, float, float]]:
@@ -259,6 +252,20 @@ def read_goals(path: str | Path) -> list[tuple[float, float, float]]:
     return goals
 
 
+def _received(stack: Stack, bus, keep_going):
+    """The frames of bus while keep_going(), checking about once a second
+    that firmware and plant are still running (Stack.check_alive)."""
+    last_check = 0.0
+    while keep_going():
+        rx = bus.recv(timeout=0.2)
+        now = time.monotonic()
+        if now - last_check > 1.0:
+            stack.check_alive()
+            last_check = now
+        if rx is not None:
+            yield rx
+
+
 def run_goal(bus, node, xyz, goal_id, wall_timeout_s: float, stack: Stack,
              dwell_ticks: int = 500) -> dict:
     """Send one goal, pump the bus until it ends; the result row of the summary.
@@ -275,15 +282,7 @@ def run_goal(bus, node, xyz, goal_id, wall_timeout_s: float, stack: Stack,
         return {"goal": list(xyz), "status": "rejected", "reason": f"not sendable: {e}",
                 "error_mm": None, "time_s": None}
     deadline = time.monotonic() + wall_timeout_s
-    last_check = 0.0
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=0.2)
-        now = time.monotonic()
-        if now - last_check > 1.0:
-            stack.check_alive()
-            last_check = now
-        if rx is None:
-            continue
+    for rx in _received(stack, bus, lambda: time.monotonic() < deadline):
         d = decode(rx, node)
         if d is None:
             continue
@@ -377,15 +376,7 @@ def _monitor(stack: Stack, bus, listeners, reporter: EventReporter, stop: dict,
              say=print) -> None:
     """Pump the bus until stop: every frame to the tracer and CAN log, every
     event said."""
-    last_check = 0.0
-    while not stop["now"]:
-        rx = bus.recv(timeout=0.2)
-        now = time.monotonic()
-        if now - last_check > 1.0:
-            stack.check_alive()
-            last_check = now
-        if rx is None:
-            continue
+    for rx in _received(stack, bus, lambda: not stop["now"]):
         for listener in listeners:
             listener.on_message_received(rx)
         d = decode(rx, stack.node)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import ipaddress
 import os
 import shutil
-import signal
 import socket
 import subprocess
 
@@ -24,6 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from armproto import ArmhilError
+
+from . import procs
 
 VIEWERS = ("none", "spawn", "web")
 #: The ports the Rerun tools use unless told otherwise.
@@ -175,12 +176,7 @@ class SinkPlan:
         p = self.viewer_proc
         if p is None or p.poll() is not None or self.viewer == "spawn" or self.keep_viewer:
             return
-        p.send_signal(signal.SIGTERM)
-        try:
-            p.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
+        procs.stop([p], timeout_s=5)
 
     def describe(self) -> str:
         parts = []

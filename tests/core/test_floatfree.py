@@ -48,21 +48,24 @@ def test_core_is_float_free_for_cortex_m4(tmp_path):
     assert f"ok: {len(_sources())} sources" in arm and "(TOTALS)" in arm
 
 
-def test_x86_check_catches_a_double_comparison(tmp_path):
-    """The negative control: a comparison of double parameters compiles under
-    -mgeneral-regs-only (it becomes a __gedf2 call) and must be caught."""
+def _double_comparison(tmp_path) -> str:
+    """The negative control's source: a comparison of double parameters
+    compiles under -mgeneral-regs-only (it becomes a __gedf2 call)."""
     src = tmp_path / "bad.c"
     src.write_text("int fw_bad(double a, double b) { return a >= b; }\n")
-    r, x86, arm = _run(tmp_path, SRCS=str(src))
+    return str(src)
+
+
+def test_x86_check_catches_a_double_comparison(tmp_path):
+    """The negative control, caught by the x86 half."""
+    r, x86, _ = _run(tmp_path, SRCS=_double_comparison(tmp_path))
     assert r.returncode == 1, r.stdout + r.stderr
     assert "__gedf2" in x86
 
 
 @needs_arm
 def test_cortex_m4_check_catches_a_double_comparison(tmp_path):
-    src = tmp_path / "bad.c"
-    src.write_text("int fw_bad(double a, double b) { return a >= b; }\n")
-    r, _, arm = _run(tmp_path, SRCS=str(src))
+    r, _, arm = _run(tmp_path, SRCS=_double_comparison(tmp_path))
     assert r.returncode == 1, r.stdout + r.stderr
     assert "__aeabi_dcmpge" in arm
 

@@ -48,7 +48,6 @@ import copy
 import itertools
 import math
 import os
-import signal
 import subprocess
 import tempfile
 import threading
@@ -63,6 +62,7 @@ from armproto.dbc import NODE_MASK, db, encode, frame_id, name_of
 from armproto.ticks import DT_S
 from armhil.client import PARAMS, COMMANDS, GoalWaiter, goal_frame, joint_target_frame, param_value_q16
 from armhil.geometry import expected_reachable
+from armhil import procs
 from armhil.metrics import step_metrics
 from armhil.stack import _child_setup, firmware_cmd
 
@@ -668,13 +668,7 @@ def run_trial(spec: dict, *, bus_address: tuple[str, int] | None = None,
         dog.join()
     finally:
         stop.set()
-        if fw is not None and fw.poll() is None:
-            fw.send_signal(signal.SIGTERM)
-            try:
-                fw.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                fw.kill()
-                fw.wait()
+        procs.stop([fw])
         if bus is not None:
             bus.shutdown()
         plant.close()
