@@ -70,14 +70,13 @@ test: all test-builds
 #          [DECIMATE=N]
 run: all
 	@ARMHIL_VIEWER=$(VIEWER) ARMHIL_CONNECT=$(CONNECT) ARMHIL_PYTHON=$(BIN)/python \
-	$(NS) run --run $(RUN) -- $(BIN)/python -m armhil.stack run --run $(RUN) \
+	$(NS) run --run $(RUN) -- $(BIN)/armctl run --run $(RUN) \
 	    --mode $(MODE) --rtf $(RTF) --sched $(SCHED) --gains $(GAINS) $(if $(PAYLOAD),--payload $(PAYLOAD)) \
 	    $(if $(RRD),--rrd $(RRD)) $(TRACE_OPTS)
 
 demo: all
-	$(NS) run --pidfile $(BUILD)/demo-netns.pid -- $(BIN)/python -m armhil.stack demo \
-	    --goals $(GOALS) --summary $(SUMMARY) --gains $(GAINS) \
-	    $(if $(PAYLOAD),--payload $(PAYLOAD)) $(if $(RRD),--rrd $(RRD)) --viewer none \
+	$(BIN)/armctl demo --goals $(GOALS) --summary $(SUMMARY) --gains $(GAINS) \
+	    $(if $(PAYLOAD),--payload $(PAYLOAD)) $(if $(RRD),--rrd $(RRD)) \
 	    $(if $(CANLOG),--canlog $(CANLOG))
 
 clean:

@@ -14,7 +14,7 @@ import time
 
 from armproto.bus import open_bus
 from armhil.client import send_command, set_param
-from armhil.stack import Stack
+from armhil.launch import Stack
 from armhil.stepresp import run_step
 
 CASES = [  # (label, preset, payload kg, gravity compensation)

@@ -19,6 +19,6 @@ $(GEN_CODEC) &: dbc/arm.dbc $(STAMP)
 	$(BIN)/cantools generate_c_source --no-floating-point-numbers -o $(GEN) dbc/arm.dbc
 
 $(GEN_CONFIG) &: $(OPTIONS_TOML) $(wildcard configs/*.toml configs/gains/*.toml) dbc/arm.dbc \
-                 scripts/gen_fw_config.py host/armhil/firmware_args.py $(STAMP)
+                 scripts/gen_fw_config.py host/armhil/launch/firmware.py $(STAMP)
 	@mkdir -p $(GEN)
 	$(BIN)/python scripts/gen_fw_config.py --options $(OPTIONS_TOML) --out $(GEN)

@@ -26,7 +26,7 @@ import time
 import urllib.parse
 from pathlib import Path
 
-from armhil import procs
+from armhil.launch import stop
 from armhil.trace_sinks import free_port, rerun_cli, wait_listening
 from armproto import ArmhilError
 
@@ -140,7 +140,7 @@ def main(argv=None) -> int:
         print(f"screenshot: {out} ({width}x{height}) of {rrd}")
         return 0
     finally:
-        procs.stop([chrome, viewer])
+        stop([chrome, viewer])
         shutil.rmtree(profile, ignore_errors=True)
 
 

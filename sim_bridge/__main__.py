@@ -79,7 +79,7 @@ def _run(args) -> int:
     if fault_spec.stop_encoder and args.lockstep:
         raise ValueError("--stop-encoder needs real-time mode (in lockstep nothing would advance)")
 
-    from .bridge import run_bridge  # pybullet is imported here, not at start-up
+    from .loop import run_bridge  # pybullet is imported here, not at start-up
     from .plant import Plant
 
     interface, channel = armbus.resolve(args.interface, args.channel)

@@ -22,7 +22,9 @@ Plant faults (`PlantFaults`, driven by run_bridge once per tick)
     ``stall`` (J, T0, T1): joint J mechanically blocked (Plant.set_stalled);
     ``restart`` (T, GAP): the plant process "restarts" at T: silent for GAP
     wall seconds, then back at home pose, tick 0, velocities 0, EE seq 0,
-    and (lockstep) start-up again / (real time) braked until a torque frame.
+    and (lockstep) start-up again / (real time) braked until a torque frame;
+    ``encoder_noise`` (sigma, rad): seeded Gaussian noise on every encoder
+    reading, drawn by run tick, so a resent frame carries the same reading.
 
 Counters go to ``BridgeStats.extra["faults"]``.
 """
@@ -52,6 +54,7 @@ class FaultSpec:
     stop_encoder: list[tuple[float, float]] = field(default_factory=list)
     stall: list[tuple[int, float, float]] = field(default_factory=list)
     restart: list[tuple[float, float]] = field(default_factory=list)
+    encoder_noise: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -59,6 +62,8 @@ class FaultSpec:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"fault rate {name} must be in 0..1, got {v}")
+        if not 0.0 <= self.encoder_noise <= 0.05:
+            raise ValueError(f"encoder noise must be 0..0.05 rad, got {self.encoder_noise}")
         if not self.delay_s >= 0.0:
             raise ValueError(f"delay must be >= 0 s, got {self.delay_s}")
         for t0, t1 in self.freeze_encoder + self.stop_encoder:
@@ -77,7 +82,8 @@ class FaultSpec:
 
     @property
     def any(self) -> bool:
-        return self.frame_faults or any((self.freeze_encoder, self.stop_encoder, self.stall, self.restart))
+        return self.frame_faults or any((self.freeze_encoder, self.stop_encoder, self.stall, self.restart,
+                                         self.encoder_noise))
 
 
 @dataclass
@@ -174,10 +180,27 @@ class FaultyBus:
 class PlantFaults:
     """The time-windowed plant faults of a FaultSpec, asked once per tick by run_bridge."""
 
-    def __init__(self, spec: FaultSpec, counters: FaultCounters) -> None:
-        self.spec, self.counters = spec, counters
+    #: encoder noise is drawn this many ticks at a time
+    NOISE_CHUNK = 4096
+
+    def __init__(self, spec: FaultSpec, counters: FaultCounters, dt_s: float = 1e-3) -> None:
+        self.spec, self.counters, self.dt_s = spec, counters, dt_s
         self._frozen_q = None
         self._restarts_done: set[int] = set()
+        self._noise = None
+        self._rng = None
+
+    def _noise_at(self, run_t: float):
+        import numpy as np
+
+        k = int(round(run_t / self.dt_s))
+        if self._rng is None:
+            self._rng = np.random.default_rng(self.spec.seed)
+            self._noise = np.empty((0, 3))
+        while k >= len(self._noise):
+            self._noise = np.vstack([self._noise, self._rng.normal(0.0, self.spec.encoder_noise,
+                                                                   (self.NOISE_CHUNK, 3))])
+        return self._noise[k]
 
     @staticmethod
     def _inside(windows, t: float) -> bool:
@@ -194,6 +217,9 @@ class PlantFaults:
             self.counters.frozen_frames += 1
             return self._frozen_q
         self._frozen_q = None
+        if self.spec.encoder_noise > 0.0:
+            n = self._noise_at(run_t)
+            return q[0] + float(n[0]), q[1] + float(n[1]), q[2] + float(n[2])
         return q
 
     def stalled(self, run_t: float) -> frozenset:

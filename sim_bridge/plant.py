@@ -1,4 +1,4 @@
-"""The PyBullet model of the coursework arm. No CAN here (see sim_bridge.bridge).
+"""The PyBullet model of the coursework arm. No CAN here (see sim_bridge.loop).
 
 API (stable; other modules and tests rely on it)::
 
@@ -17,6 +17,7 @@ API (stable; other modules and tests rely on it)::
     plant.reset(q)                               joints to q, velocities 0, time 0,
                                                  brake off, no stall
     plant.set_stalled({1})                       block joints (fault injection)
+    plant.set_payload(30.0)                      the end-effector mass from the next step on
     plant.dynamics_info("link_1") -> (mass, inertia diag) as PyBullet holds them
     plant.client_id, plant.body                  PyBullet handles (tests, tools)
     plant.close()                                (also a context manager)
@@ -52,6 +53,7 @@ Physics choices:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tempfile
@@ -60,17 +62,14 @@ from typing import Any, Sequence
 
 import numpy as np
 import pybullet as p  # prints "pybullet build time: ..." on stderr at import
-from armproto import hotpath
 from armproto.ticks import DT_S
 
 from . import PlantError
-from .urdf import JOINT_NAMES, TIP_LINK, VELOCITY_LIMIT_RAD_S, ArmParams, urdf_text
+from .urdf import EE_BOX_SIZE_M, JOINT_NAMES, TIP_LINK, VELOCITY_LIMIT_RAD_S, ArmParams, urdf_text
 
 GRAVITY_M_S2 = 9.81
 #: Force of the motor that blocks a stalled joint (N*m): a mechanical stop.
 STALL_FORCE_NM = 1e6
-#: ARMHIL_OLD_PATHS=plant_numpy: the numpy version of step()'s torque clamp (benchmarks).
-_NUMPY_STEP = hotpath.old("plant_numpy")
 
 
 class Plant:
@@ -172,6 +171,21 @@ class Plant:
             raise ValueError(f"joints must be in 0..2, got {sorted(js)}")
         self._stalled = js
 
+    def set_payload(self, kg: float) -> None:
+        """The end-effector mass (both tip cubes, ee_mass/2 each, with their
+        inertias as the URDF writes them) from the next step on: a payload
+        picked up or dropped mid-run."""
+        kg = float(kg)
+        if not (math.isfinite(kg) and kg >= 0.0):
+            raise ValueError(f"payload must be a finite mass >= 0 kg, got {kg}")
+        half = kg / 2.0
+        inertia = max(half * EE_BOX_SIZE_M * EE_BOX_SIZE_M / 6.0, 1e-12)
+        for name in ("ee_box_pos", "ee_box_neg"):
+            p.changeDynamics(self.body, self.link_ids[name], mass=max(half, 1e-9),
+                             localInertiaDiagonal=(inertia, inertia, inertia),
+                             physicsClientId=self._cid)
+        self.params = dataclasses.replace(self.params, ee_mass_kg=kg)
+
     @property
     def stalled(self) -> frozenset:
         return self._stalled
@@ -205,12 +219,7 @@ class Plant:
         if brake:
             self.applied_torques = np.zeros(3)
         else:
-            if _NUMPY_STEP:
-                tau = np.asarray(torques, dtype=float).reshape(3)
-                tau = np.where(np.isfinite(tau), tau, 0.0)
-                forces = np.clip(tau, -self._effort, self._effort).tolist()
-            else:
-                forces = self._clamped(torques)
+            forces = self._clamped(torques)
             self.applied_torques = np.array(forces)
             if self._stalled:
                 for j in self._stalled:

@@ -41,7 +41,7 @@ def make_stack(bus_channel, tmp_path):
     """A factory of firmware + plant stacks, each on a fresh multicast group
     (or vcan0), with a host bus on it; everything is stopped afterwards."""
     from armproto.bus import open_bus
-    from armhil.stack import Stack
+    from armhil.launch import Stack
 
     made = []
 

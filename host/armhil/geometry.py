@@ -1,4 +1,4 @@
-"""The demo's judge of reachability: the workspace shells, the joint limits
+"""Goals of a path (read_goals: the demo's CSV) and the demo's judge of reachability: the workspace shells, the joint limits
 and the floor from configs/robot.toml, in plain numpy. It is deliberately
 independent of the firmware (which decides with its own fixed-point core), so
 that the demo can tell a wrong rejection from a right one.
@@ -14,9 +14,13 @@ it (each coordinate to the goal's resolution, 0.1 mm):
 
 from __future__ import annotations
 
+import csv
 import math
+from pathlib import Path
 
 import numpy as np
+
+from armproto import ArmhilError
 
 
 def wire_resolution_m() -> float:
@@ -67,3 +71,25 @@ def expected_reachable(robot_cfg: dict, xyz, tol_m: float | None = None) -> bool
     within = np.all((q >= qmin) & (q <= qmax), axis=1)
     elbow_z = l0 + l1 * np.sin(q[:, 1])
     return bool(np.any(within & (elbow_z >= floor)))
+
+
+def read_goals(path: str | Path) -> list[tuple[float, float, float]]:
+    goals = []
+    try:
+        f = open(path, newline="")
+    except OSError as e:
+        raise ArmhilError(f"cannot read goals: {e}") from None
+    with f:
+        for lineno, row in enumerate(csv.reader(f), 1):
+            if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
+                continue
+            try:
+                xyz = tuple(float(v) for v in row)
+            except ValueError:
+                raise ArmhilError(f"{path}:{lineno}: expected x,y,z numbers, got {row}") from None
+            if len(xyz) != 3 or not all(math.isfinite(v) for v in xyz):
+                raise ArmhilError(f"{path}:{lineno}: expected three finite numbers x,y,z, got {row}")
+            goals.append(xyz)
+    if not goals:
+        raise ArmhilError(f"{path}: no goals")
+    return goals

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from armproto import ArmhilError
 
-from . import procs
+from .launch import stop as stop_children
 
 VIEWERS = ("none", "spawn", "web")
 #: The ports the Rerun tools use unless told otherwise.
@@ -176,7 +176,7 @@ class SinkPlan:
         p = self.viewer_proc
         if p is None or p.poll() is not None or self.viewer == "spawn" or self.keep_viewer:
             return
-        procs.stop([p], timeout_s=5)
+        stop_children([p], timeout_s=5)
 
     def describe(self) -> str:
         parts = []

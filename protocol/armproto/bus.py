@@ -19,7 +19,7 @@ import can
 from can.interfaces.udp_multicast import UdpMulticastBus
 
 from . import config as _config
-from . import hotpath, pycan_wire
+from . import pycan_wire
 from .errors import ArmhilError
 from .netguard import check_isolated
 
@@ -54,7 +54,7 @@ def open_bus(interface: str | None = None, channel: str | None = None,
         kwargs.setdefault("hop_limit", 1)
         kwargs.setdefault("fd", False)
     try:
-        if interface == "udp_multicast" and not hotpath.old("host_bus"):
+        if interface == "udp_multicast":
             bus = FastUdpMulticastBus(channel=channel, **kwargs)
         else:
             bus = can.Bus(interface=interface, channel=channel, **kwargs)
@@ -73,7 +73,7 @@ def attach_id_filter(bus: can.BusABC, can_filters) -> bool:
     prefilter on the bus's socket. Only standard-id filters can be expressed;
     with any other the socket is left unfiltered. True if attached."""
     sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
-    if sock is None or hotpath.old("plant_filter"):
+    if sock is None:
         return False
     pairs = []
     for f in can_filters:
@@ -212,8 +212,9 @@ def enlarge_rx_buffer(bus: can.BusABC, size: int = 8 << 20):
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
 
 
-def link_spec(interface: str, channel: str) -> str:
-    """The firmware's --can argument for the same bus."""
+def link_spec(interface: str, channel: str, port: int | None = None) -> str:
+    """The firmware's --can argument for the same bus (udp_multicast: port
+    default configs/bus.toml udp_port)."""
     if interface == "udp_multicast":
-        return f"udp_multicast:{channel}:{int(_config.bus().get('udp_port', 43113))}"
+        return f"udp_multicast:{channel}:{int(port or _config.bus().get('udp_port', 43113))}"
     return f"{interface}:{channel}"

@@ -124,10 +124,9 @@ def _by_base_id() -> dict:
     """base id -> (name, length, fast decoder or None): armproto.codec's
     precomputed decoder where it covers the message (equal to cantools'
     answer, tests/protocol/test_codec.py), cantools for the rest."""
-    from . import codec, hotpath
+    from . import codec
 
-    slow = hotpath.old("codec")
-    return {fid: (name, length, None if (c is None or slow) else c.decode)
+    return {fid: (name, length, None if c is None else c.decode)
             for fid, (name, length, c) in codec.by_base_id().items()}
 
 

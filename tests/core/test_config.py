@@ -1,7 +1,7 @@
 """One configuration source: configs/*.toml, mapped to the firmware by one
 option table (firmware/options.toml), compiled into build/armfw and exported
 by it (`armfw --describe-config --json`), which the launcher
-(armhil.firmware_args) builds its argv from. The core's default
+(armhil.launch.firmware) builds its argv from. The core's default
 (fw_ctrl_cfg_default, generated from configs/ at build time) is what the
 launcher passes; every value goes through the core's own setters and range
 checks, PARAM_SET's for the gains; the host checks against the same rows.
@@ -17,7 +17,8 @@ import sys
 
 import pytest
 
-from armhil import client, firmware_args, fwcore
+from armhil import client, fwcore
+from armhil.launch import firmware as firmware_args
 from armproto import ArmhilError, config
 from helpers import built
 
@@ -35,8 +36,8 @@ def printed(*args: str) -> dict:
 
 
 def launcher_args(gains: str = "default", lockstep: bool = False) -> list[str]:
-    cmd = firmware_args.firmware_cmd("udp_multicast", "239.74.1.1", 1, lockstep,
-                                     config.gains(gains), config.robot(), config.rates())
+    cmd = firmware_args.Firmware.at(built("armfw")).command(
+        "udp_multicast:239.74.1.1:43113", node=1, lockstep=lockstep, gains=config.gains(gains))
     assert cmd[0] == str(built("armfw")) and cmd[1] == "--can"
     return cmd[3:]
 
@@ -82,9 +83,8 @@ def test_the_launcher_builds_argv_from_the_firmware_s_export(tmp_path):
     fake = tmp_path / "armfw"
     fake.write_text(f"#!{sys.executable}\nprint(open({str(table)!r}).read())\n")
     fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
-    cmd = firmware_args.firmware_cmd("udp_multicast", "239.74.1.1", 1, False,
-                                     config.gains("default"), config.robot(), config.rates(),
-                                     firmware=fake)
+    cmd = firmware_args.Firmware(fake, "linux").command(
+        "udp_multicast:239.74.1.1:43113", node=1, lockstep=False, gains=config.gains("default"))
     assert cmd[cmd.index("--rate-again") + 1] == str(config.rates()["control_hz"])
 
 
@@ -135,7 +135,7 @@ def test_the_host_checks_parameters_against_the_firmware_table():
 def test_armctl_kin_ws_on_the_outer_shell():
     """`armctl kin ws 1.2 0 2.6`: on the shell, reachable (it was refused as
     outside_outer_shell by Q24 rounding); below the floor is refused."""
-    ctl = [sys.executable, "-m", "armhil.cli.main", "kin", "ws"]
+    ctl = [sys.executable, "-m", "armctl.main", "kin", "ws"]
     env = dict(os.environ)
     r = subprocess.run([*ctl, "1.2", "0", "2.6", "--json"], capture_output=True, text=True, env=env)
     assert r.returncode == 0 and json.loads(r.stdout) == {"reachable": True, "reason": None}

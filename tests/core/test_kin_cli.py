@@ -1,5 +1,5 @@
 """armctl kin (host/armhil/cli/kin.py): through the real armctl parser
-(armhil.cli.main) when it registers `kin`, else through a minimal parser."""
+(armctl.main) when it registers `kin`, else through a minimal parser."""
 
 from __future__ import annotations
 
@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 import reference as ref
-from armhil.cli import kin as kin_cli
-from armhil.cli.common import Parser
+from armctl import kin as kin_cli
+from armctl.common import Parser
 
 pytestmark = pytest.mark.usefixtures("fwcore_lib")
 
 
 def run(capsys, *argv):
     try:
-        from armhil.cli import main as main_mod
+        from armctl import main as main_mod
 
         main = main_mod.main
         if "kin" not in getattr(main_mod, "SUBCOMMANDS", ()):

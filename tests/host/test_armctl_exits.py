@@ -14,7 +14,7 @@ import pytest
 
 from armproto import ROOT
 
-ARMCTL = [sys.executable, "-m", "armhil.cli.main"]
+ARMCTL = [sys.executable, "-m", "armctl.main"]
 TIMEOUT_S = 0.5
 
 #: every subcommand that talks to the firmware, with arguments a user might give
@@ -104,7 +104,7 @@ def test_negative_numbers_parse(empty_bus):
 
 
 def test_a_closed_pipe_ends_quietly():
-    p = subprocess.run(f"{sys.executable} -m armhil.cli.main gains list | head -1", shell=True,
+    p = subprocess.run(f"{sys.executable} -m armctl.main gains list | head -1", shell=True,
                        capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert p.stdout.strip() and "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr
 

@@ -13,7 +13,7 @@ import pytest
 
 from armproto import ROOT, config
 
-ARMCTL = [sys.executable, "-m", "armhil.cli.main"]
+ARMCTL = [sys.executable, "-m", "armctl.main"]
 PRESETS = sorted(p.stem for p in (ROOT / "configs" / "gains").glob("*.toml"))
 
 
@@ -21,7 +21,7 @@ PRESETS = sorted(p.stem for p in (ROOT / "configs" / "gains").glob("*.toml"))
 def stack(tmp_path_factory):
     """One lockstep stack for the module (each test leaves it ENABLED)."""
     from armproto.bus import open_bus
-    from armhil.stack import Stack
+    from armhil.launch import Stack
 
     channel = f"239.74.{random.randint(0, 255)}.{random.randint(1, 254)}"
     s = Stack(lockstep=True, channel=channel, log_dir=tmp_path_factory.mktemp("armctl"))

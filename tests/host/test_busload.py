@@ -316,7 +316,7 @@ def test_measure_counts_exact_lengths_inside_the_window():
 
 def armctl(*args, **kw):
     env = dict(os.environ, PYTHONPATH=str(ROOT / "host"))
-    return subprocess.run([sys.executable, "-m", "armhil.cli.main", "busload", *args],
+    return subprocess.run([sys.executable, "-m", "armctl.main", "busload", *args],
                           capture_output=True, text=True, env=env, timeout=120, **kw)
 
 

@@ -12,9 +12,9 @@ import time
 import pytest
 
 from armproto import config
-from armproto.bus import open_bus
+from armproto.bus import link_spec, open_bus
 from armproto.dbc import decode, encode
-from armhil.stack import firmware_cmd
+from armhil.launch import Firmware
 
 HOME = (0.0, 0.6, -1.2)
 
@@ -25,8 +25,8 @@ def channel():
 
 def start_firmware(interface, tmp_path, extra=(), lockstep=True):
     ch = channel()
-    cmd = firmware_cmd(interface, ch, 1, lockstep, config.gains("default"), config.robot(),
-                       config.rates()) + list(extra)
+    cmd = Firmware.at().command(link_spec(interface, ch), node=1, lockstep=lockstep,
+                                gains=config.gains("default"), extra=extra)
     log = open(tmp_path / "fw.log", "w")
     p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
     return p, open_bus(interface, ch)

@@ -21,7 +21,7 @@ def run_demo(tmp_path, bus_channel, goals_text, *extra, root=None):
     env = dict(os.environ, ARMHIL_INTERFACE=interface, ARMHIL_CHANNEL=channel)
     if root is not None:
         env["ARMHIL_ROOT"] = str(root)
-    r = subprocess.run([sys.executable, "-m", "armhil.stack", "demo", "--goals", str(goals),
+    r = subprocess.run([sys.executable, "-m", "armctl.main", "demo", "--goals", str(goals),
                         "--summary", str(summary), "--rrd", str(rrd), *extra],
                        capture_output=True, text=True, env=env, timeout=300, cwd=ROOT)
     return r, summary, rrd

@@ -80,7 +80,7 @@ def test_armctl_goal_over_the_bus(lockstep_stack, bus_channel):
 def test_armctl_malformed_argument_is_one_clear_line():
     for argv in (["goal", "1.2", "abc", "1.4"], ["goal", "1", "2"], ["goal", "1", "2", "inf"],
                  ["goal", "1", "2", "3", "--node", "99"], ["frobnicate"]):
-        r = subprocess.run([sys.executable, "-m", "armhil.cli.main", *argv],
+        r = subprocess.run([sys.executable, "-m", "armctl.main", *argv],
                            capture_output=True, text=True, timeout=30)
         assert r.returncode == 2, argv
         lines = r.stderr.strip().splitlines()

@@ -20,7 +20,7 @@ def demo(tmp_path, bus_channel, gains, goals=DEMO_PATH, dwell=3.0):
     interface, channel = bus_channel
     summary = tmp_path / f"{tmp_path.name}.json"
     env = dict(os.environ, ARMHIL_INTERFACE=interface, ARMHIL_CHANNEL=channel)
-    r = subprocess.run([sys.executable, "-m", "armhil.stack", "demo", "--goals", str(goals),
+    r = subprocess.run([sys.executable, "-m", "armctl.main", "demo", "--goals", str(goals),
                         "--summary", str(summary), "--gains", str(gains), "--payload", "30",
                         "--dwell", str(dwell), "--rrd", str(tmp_path / "d.rrd")],
                        capture_output=True, text=True, env=env, timeout=600, cwd=ROOT)

@@ -11,7 +11,7 @@ import pytest
 
 from armproto.bus import open_bus
 from armhil.client import send_command, set_param
-from armhil.stack import Stack
+from armhil.launch import Stack
 from armhil.stepresp import run_step
 
 # (low, high) of the varied gain; the others fixed. Chosen so that the low

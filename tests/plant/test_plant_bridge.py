@@ -12,7 +12,7 @@ import numpy as np
 
 from plant_fakes import NODE, TAU, FakeFirmware
 from plant_model import fk
-from sim_bridge.bridge import run_bridge
+from sim_bridge.loop import run_bridge
 from sim_bridge.plant import Plant
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from plant_fakes import NODE, TAU, FakeFirmware
 from armproto.ticks import TickClock
-from sim_bridge.bridge import run_bridge
+from sim_bridge.loop import run_bridge
 from sim_bridge.faults import FaultCounters, FaultSpec, FaultyBus
 from sim_bridge.plant import Plant
 

@@ -182,14 +182,14 @@ def test_stall_blocks_one_joint_and_survives_brake_cycles(robot_cfg):
 
 def test_encoder_codec_clamps_and_quantises():
     from armproto import dbc as protocol
-    from sim_bridge.bridge import _Codec
+    from sim_bridge.codec import PlantCodec
 
     import can
 
     def message(frame):          # the codec gives (arbitration id, payload)
         return can.Message(arbitration_id=frame[0], data=frame[1], is_extended_id=False)
 
-    codec = _Codec(1)
+    codec = PlantCodec(1)
     msg = message(codec.encoder(127, [5.0, -4.5, 0.123456]))
     name, s = protocol.decode(msg, 1)
     assert name == "ENCODER_FEEDBACK" and msg.arbitration_id == 0x11

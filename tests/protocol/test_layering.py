@@ -87,7 +87,7 @@ def test_importing_armctl_pulls_in_no_plant_search_or_ray():
     import subprocess
     import sys
 
-    code = ("import sys; from armhil.cli.main import build_parser; build_parser(); "
+    code = ("import sys; from armctl.main import build_parser; build_parser(); "
             "print(sorted(m for m in ('armtune', 'sim_bridge', 'pybullet', 'optuna', 'ray') "
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout

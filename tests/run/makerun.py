@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 NS = ROOT / "scripts" / "armhil-ns"
 PY = sys.executable
-ARMCTL = [PY, "-m", "armhil.cli.main"]
+ARMCTL = [PY, "-m", "armctl.main"]
 BUS_STATS = [PY, str(ROOT / "tests" / "run" / "bus_stats.py")]
 
 

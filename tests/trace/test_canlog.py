@@ -20,7 +20,7 @@ from trace_helpers import ROOT, decoded, log_frames, read_rrd, series
 
 from conftest import GAIN, GOALS
 
-ARMCTL = [sys.executable, "-m", "armhil.cli.main"]
+ARMCTL = [sys.executable, "-m", "armctl.main"]
 
 
 def frame_key(m: can.Message):

@@ -14,7 +14,7 @@ import pytest
 
 from trace_helpers import ROOT
 
-ARMCTL = [sys.executable, "-m", "armhil.cli.main"]
+ARMCTL = [sys.executable, "-m", "armctl.main"]
 NEW = ("trace", "log", "replay", "monitor")
 
 

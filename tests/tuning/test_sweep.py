@@ -24,7 +24,7 @@ def sweeps(tmp_path_factory):
     import sys
 
     d = tmp_path_factory.mktemp("sweep")
-    base = [sys.executable, "-m", "armhil.cli.main", "sweep", "--set", "payload=0.01,30",
+    base = [sys.executable, "-m", "armctl.main", "sweep", "--set", "payload=0.01,30",
             "--set", "encoder_noise=0,0.02", "--gains", "seed-30kg", "--window", "1.0", "--no-path",
             "--workers", "2"]
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")

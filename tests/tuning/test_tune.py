@@ -26,7 +26,7 @@ def two_runs(tmp_path_factory):
     out = []
     for k in range(2):
         d = tmp_path_factory.mktemp(f"tune{k}")
-        r = subprocess.run([sys.executable, "-m", "armhil.cli.main", *ARGS, "--out", d / "t.toml",
+        r = subprocess.run([sys.executable, "-m", "armctl.main", *ARGS, "--out", d / "t.toml",
                             "--report", d / "r.json"], capture_output=True, text=True, cwd=d,
                            timeout=900, env=dict(os.environ))
         out.append((r, d))

@@ -1,4 +1,4 @@
-"""The work behind `armctl tune` and `armctl sweep` (host/armhil/cli/tune.py
+"""The work behind `armctl tune` and `armctl sweep` (cli/armctl/tune.py
 and sweep.py parse the command line and call these)."""
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ runner ran them (tests/tuning/test_sweep.py compares them).
 
 Local pool: concurrent.futures.ProcessPoolExecutor, as many workers as cores
 by default; each worker is a fresh interpreter (spawn) whose initializer
-moves it into a private network namespace of its own (armtune.netns), so
+moves it into a private network namespace of its own (armproto.netns), so
 every worker has its own isolated bus, and inside it every trial gets a
 multicast group and port of its own besides.
 
@@ -44,7 +44,7 @@ def default_workers() -> int:
 
 
 def _worker_init() -> None:
-    from . import netns
+    from armproto import netns
 
     netns.enter()
     _import_pybullet_quietly()

@@ -177,22 +177,6 @@ void fw_link_close(fw_can_link_t *link)
 
 /* ------------------------------------------------------ shared helpers */
 
-bool fw_port_old_path(const char *name)
-{
-    const char *env = getenv("ARMHIL_OLD_PATHS");
-    if (env == NULL || name == NULL) return false;
-    const size_t len = strlen(name);
-    for (const char *p = env; *p != '\0';) {
-        const char *end = strchr(p, ',');
-        const size_t n = end ? (size_t)(end - p) : strlen(p);
-        if ((n == len && strncmp(p, name, n) == 0) || (n == 3u && strncmp(p, "all", 3) == 0))
-            return true;
-        if (end == NULL) break;
-        p = end + 1;
-    }
-    return false;
-}
-
 int64_t fw_link_now_us(void)
 {
     struct timespec ts;

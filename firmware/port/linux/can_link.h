@@ -117,12 +117,6 @@ void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_netwo
  * (deadline_us < 0: forever). 1 readable, 0 timed out, negative errno. */
 int fw_link_wait_readable(int fd, int64_t deadline_us);
 
-/* Benchmarks only: is `name` one of the comma-separated names in
- * ARMHIL_OLD_PATHS (or "all")? Each optimisation of the port keeps its old
- * path selectable so its gain can be measured side by side (the list of
- * names: protocol/armproto/hotpath.py). */
-bool fw_port_old_path(const char *name);
-
 /* CLOCK_MONOTONIC in microseconds. */
 int64_t fw_link_now_us(void);
 

@@ -36,8 +36,6 @@
  *     batch that emptied the socket the next receive waits (ppoll) at once
  *     instead of trying a read that would fail;
  *   - fw_link_send_many() sends a control step's frames with one sendmmsg.
- * ARMHIL_OLD_PATHS=fw_filter / fw_mmsg (protocol/armproto/hotpath.py)
- * switch these back to the plain path, for side-by-side benchmarks.
  */
 #include "can_link.h"
 #include "netguard.h"
@@ -64,7 +62,6 @@ typedef struct {
     int tx;
     struct sockaddr_in tx_local;   /* where our own datagrams come from */
     bool loopback_only;            /* tx bound to 127.0.0.1: its port is ours alone */
-    bool old_filter, old_mmsg;     /* ARMHIL_OLD_PATHS (benchmarks) */
     fw_link_filter_t filters[FW_LINK_MAX_FILTERS];
     size_t n_filters;
     /* receive ring, filled by one recvmmsg */
@@ -180,7 +177,6 @@ static int build_filter(const udpmc_t *u, bpf_prog_t *p)
 
 static int apply_filter(udpmc_t *u)
 {
-    if (u->old_filter) return 0;
     if (!u->loopback_only && u->n_filters == 0u) {
         int off = 0;   /* nothing to filter: remove a program set before, if any */
         (void)setsockopt(u->rx, SOL_SOCKET, SO_DETACH_FILTER, &off, sizeof off);
@@ -290,8 +286,6 @@ void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_netwo
         FAIL("udp_multicast: getsockname: %s", strerror(errno));
     init_ring(u);
     u->loopback_only = !allow_real_network;
-    u->old_filter = fw_port_old_path("fw_filter");
-    u->old_mmsg = fw_port_old_path("fw_mmsg");
     int rc = apply_filter(u);
     if (rc != 0) FAIL("udp_multicast: cannot attach the receive filter: %s", strerror(-rc));
     return u;
@@ -327,10 +321,6 @@ static size_t udpmc_send_many(void *impl, const fw_can_frame_t *frames, size_t n
 {
     udpmc_t *u = impl;
     size_t failed = 0;
-    if (u->old_mmsg) {
-        for (size_t k = 0; k < n; k++) failed += udpmc_send(u, &frames[k]) != 0;
-        return failed;
-    }
     uint8_t out[UDPMC_BATCH][FW_PYCAN_MAX_ENCODED];
     struct iovec iov[UDPMC_BATCH];
     struct mmsghdr mm[UDPMC_BATCH];
@@ -368,7 +358,7 @@ static size_t udpmc_send_many(void *impl, const fw_can_frame_t *frames, size_t n
 }
 
 /* The filter's exact rule, in user space: the kernel program passes extended
- * ids and anything it cannot read (and nothing at all with fw_filter old). */
+ * ids and anything it cannot read. */
 static bool wanted(const udpmc_t *u, const fw_can_frame_t *f)
 {
     if (u->n_filters == 0u) return true;
@@ -382,31 +372,6 @@ static bool is_own(const udpmc_t *u, const struct sockaddr_in *from)
 {
     return from->sin_port == u->tx_local.sin_port &&
            from->sin_addr.s_addr == u->tx_local.sin_addr.s_addr;
-}
-
-/* One datagram at a time (ARMHIL_OLD_PATHS=fw_mmsg; the path before recvmmsg). */
-static int udpmc_recv_single(udpmc_t *u, fw_can_frame_t *frame, int64_t timeout_us)
-{
-    int64_t deadline = fw_link_deadline_us(timeout_us);
-    for (;;) {
-        struct sockaddr_in from;
-        socklen_t fl = sizeof from;
-        ssize_t n = recvfrom(u->rx, u->buf[0], sizeof u->buf[0], MSG_DONTWAIT | MSG_TRUNC,
-                             (struct sockaddr *)&from, &fl);
-        if (n < 0) {
-            if (errno == EINTR) continue;
-            if (errno != EAGAIN && errno != EWOULDBLOCK) return -errno;
-            if (deadline >= 0 && fw_link_now_us() >= deadline) return 0;
-            int rc = fw_link_wait_readable(u->rx, deadline);
-            if (rc <= 0) return rc;
-            continue;
-        }
-        if (fl >= sizeof from && from.sin_family == AF_INET && is_own(u, &from)) continue;
-        if ((size_t)n > UDPMC_RX_BUF) return -EBADMSG;   /* MSG_TRUNC: real length */
-        if (fw_pycan_decode(u->buf[0], (size_t)n, frame) != FW_PYCAN_OK) return -EBADMSG;
-        if (!wanted(u, frame)) continue;
-        return 1;
-    }
 }
 
 /* Reads what the socket holds (up to UDPMC_BATCH) into the ring: the count,
@@ -433,7 +398,6 @@ static int fill_ring(udpmc_t *u)
 static int udpmc_recv(void *impl, fw_can_frame_t *frame, int64_t timeout_us)
 {
     udpmc_t *u = impl;
-    if (u->old_mmsg) return udpmc_recv_single(u, frame, timeout_us);
     int64_t deadline = fw_link_deadline_us(timeout_us);
     for (;;) {
         while (u->count > 0u) {

@@ -20,6 +20,7 @@
 #include <sys/mman.h>
 #include <sys/prctl.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "can_link.h"
 #include "fw/ctrl.h"
@@ -198,6 +199,14 @@ int main(int argc, char **argv)
         }
     }
 
+    if (args.ready_fd > 0) {
+        /* the socket is bound and joined: frames sent from now on reach the core */
+        static const char ready[] = "ready\n";
+        if (write(args.ready_fd, ready, sizeof ready - 1) != (ssize_t)(sizeof ready - 1)) {
+            fprintf(stderr, "armfw: --ready-fd %d: %s\n", args.ready_fd, strerror(errno));
+        }
+        (void)close(args.ready_fd);
+    }
     if (!quiet) {
         fprintf(stderr, "armfw: node %u, %s at %u Hz, on %s\n", (unsigned)cfg.node_id,
                 lockstep ? "lockstep" : "real time", cfg.rate_hz, spec);

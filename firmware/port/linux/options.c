@@ -11,7 +11,7 @@
 
 #include "fw/ctrl.h"
 
-enum { O_CAN = 256, O_ALLOW, O_QUIET, O_HELP, O_DESCRIBE, O_JSON, O_PRINT, O_STATS,
+enum { O_CAN = 256, O_ALLOW, O_QUIET, O_HELP, O_DESCRIBE, O_JSON, O_PRINT, O_STATS, O_READY_FD,
        O_TABLE = 1000, O_NEGATED = 2000 };
 
 #define MAX_OPTIONS 256
@@ -183,6 +183,7 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
         {"describe-config", no_argument, 0, O_DESCRIBE}, {"json", no_argument, 0, O_JSON},
         {"print-config", no_argument, 0, O_PRINT},
         {"stats-json", required_argument, 0, O_STATS},
+        {"ready-fd", required_argument, 0, O_READY_FD},
     };
     for (unsigned k = 0; k < sizeof port / sizeof port[0]; k++) {
         opts[n++] = port[k];
@@ -233,6 +234,17 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
         case O_JSON: args->json = true; break;
         case O_PRINT: args->action = ARMFW_PRINT; break;
         case O_STATS: args->stats_json = optarg; break;
+        case O_READY_FD: {
+            char *end = NULL;
+            const long fd = strtol(optarg, &end, 10);
+            if (end == optarg || *end != '\0' || fd < 3 || fd > 1023) {
+                fprintf(stderr, "armfw: --ready-fd: expected a file descriptor 3..1023, got '%s'\n",
+                        optarg);
+                return 2;
+            }
+            args->ready_fd = (int)fd;
+            break;
+        }
         default:
             fputs("armfw: see armfw --help\n", stderr);
             return 2;
@@ -321,6 +333,8 @@ void armfw_usage(FILE *to)
           "  --describe-config      print the option table as JSON (what the launcher reads)\n"
           "  --print-config         print the configuration these options give, as JSON\n"
           "  --stats-json FILE      at exit, the run's timing (lateness histogram, misses) as JSON\n"
+          "  --ready-fd FD          once frames on the bus reach the controller, write \"ready\\n\"\n"
+          "                         to FD and close it (a launcher waits for it)\n"
           "configuration (defaults: configs/*.toml when armfw was built; units and\n"
           "ranges: the firmware core's; V,V,V: one per joint, or one for all):\n", to);
     for (unsigned i = 0; i < armfw_option_count; i++) {

@@ -52,6 +52,7 @@ typedef struct {
     bool quiet;
     bool json;
     const char *stats_json; /* --stats-json FILE: the run's timing at exit (benchmarks) */
+    int ready_fd;           /* --ready-fd FD: "ready\n" once the link is open (0: none) */
 } armfw_args_t;
 
 /* Parses argv: *cfg starts as fw_ctrl_cfg_default() and gets every option

@@ -1,0 +1,53 @@
+"""armctl log FILE: record every frame of the bus to a CAN log (format by suffix)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import time
+
+from .common import add_bus_options, finite_float, open_bus
+
+EXAMPLE = """example:
+  armctl log build/run.blf --duration 10     # 10 s of the bus, Vector BLF
+  armctl log run.log                         # candump -L format, until Ctrl-C
+
+formats (by suffix): .blf .asc .log (candump) .csv .trc .mf4 (needs asammdf)"""
+
+
+def add_subparser(subparsers):
+    p = subparsers.add_parser(
+        "log", help="record every frame of the bus to a CAN log file",
+        description="Record every frame on the bus (all nodes, the host's own too) with "
+        "python-can's writer for the file's suffix, until Ctrl-C, SIGTERM or --duration.",
+        epilog=EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", help="log to write (.blf, .asc, .log, .csv, .trc, .mf4)")
+    p.add_argument("--duration", type=finite_float, default=None, metavar="S",
+                   help="stop after S seconds of wall time (default: until Ctrl-C)")
+    add_bus_options(p)
+    p.set_defaults(func=_do_log)
+
+
+def _do_log(args) -> int:
+    from armproto import ArmhilError
+
+    from armhil.canlog import CanLog, Tap
+
+    if args.duration is not None and args.duration <= 0:
+        raise ArmhilError("--duration must be > 0")
+    log = CanLog(args.file)
+    stop = {"now": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    with open_bus(args) as bus:
+        tap = Tap(bus, [log])
+        deadline = None if args.duration is None else time.monotonic() + args.duration
+        try:
+            while not stop["now"] and (deadline is None or time.monotonic() < deadline):
+                time.sleep(0.05)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            tap.close()
+    print(f"armctl log: {log.frames} frames to {log.path}")
+    return 0
+

@@ -1,0 +1,74 @@
+"""armctl: the host tool. `armctl --help` lists the subcommands; each
+subcommand's --help shows an example. Exit codes: 0 done, 1 the firmware said
+no (or did not answer in time), 2 bad input or set-up."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import traceback
+
+from armproto import ArmhilError
+
+from armhil import __version__
+from .common import Parser, join_stack_namespace
+
+SUBCOMMANDS = ("run", "demo", "goal", "status", "monitor", "state", "gains", "param", "step", "kin",
+               "busload", "trace", "log", "replay", "verify", "scenario", "diff", "tune", "sweep")
+
+EPILOG = """examples:
+  armctl run                          firmware + plant, every event printed (make run)
+  armctl goal 1.2 0.5 1.4 --wait      move the tip there and report the error
+  armctl status                       state, fault and counters
+  armctl gains set 1 --kp 6000 --kd 1000
+  armctl clear && armctl enable       out of FAULT or ESTOP
+  armctl scenario run scenarios/*.toml   the scenario suite against the firmware
+  armctl diff A.log B.log             what changed between two runs
+
+Where the bus lives in a private network namespace (no vcan0), armctl joins
+the running `make run` stack's namespace by itself (--run NAME picks one).
+exit codes: 0 done, 1 the firmware said no or did not answer, 2 bad input"""
+
+
+def build_parser() -> Parser:
+    import importlib
+
+    parser = Parser(prog="armctl", description="Drive the armhil firmware over CAN.", epilog=EPILOG)
+    parser.add_argument("--version", action="version", version=f"armctl {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        importlib.import_module(f"armctl.{name}").add_subparser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    if argv is None:
+        # As a command: a closed pipe (`armctl status | head -1`) ends armctl
+        # quietly, as it ends any Unix tool, instead of with a BrokenPipeError
+        # traceback. (Not when called as a function: the caller's process.)
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        uses_bus = getattr(args, "uses_bus", False)
+        if callable(uses_bus):
+            uses_bus = uses_bus(args)
+        if uses_bus:
+            join_stack_namespace(args, argv)
+        return int(args.func(args) or 0)
+    except ArmhilError as e:
+        if args.debug:
+            traceback.print_exc()
+        print(f"armctl {args.command}: error: {e}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

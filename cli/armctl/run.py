@@ -1,0 +1,238 @@
+"""armctl run: the firmware and the plant as a stack you leave running
+(`make run` calls it inside scripts/armhil-ns), every event printed as it
+happens, a summary at Ctrl-C, everything traced to a Rerun recording.
+
+Modes (the plant's and the firmware's timing):
+  lockstep, paced (default)  the plant steps only when the firmware has
+      answered the tick, held to the wall clock at real-time factor --rtf:
+      the loop is closed every tick whatever else the machine does; a busy
+      machine slows simulated time (reported) instead of opening the loop.
+  lockstep, --rtf 0          as fast as the loop runs.
+  realtime                   both free-running at 1 kHz on their own clocks,
+      SCHED_FIFO and a CPU each where permitted: for latency and jitter work.
+      Misses are counted on both sides (FW_STATUS, PLANT_STATUS) and printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from armproto import ArmhilError, config
+from armproto.dbc import decode
+from armproto.ticks import DT_S
+
+from .common import finite_float
+
+EXAMPLE = """examples:
+  make run                              (the same, with the set-up and the namespace)
+  armctl run --mode realtime --sched normal
+  armctl run --rtf 0.5 --gains seed-30kg --payload 30
+
+exit codes: 0 stopped by Ctrl-C or SIGTERM, 1 the stack failed while running, 2 bad input"""
+
+
+def add_trace_options(p: argparse.ArgumentParser) -> None:
+    """The live view and the CAN log (run and demo)."""
+    from armhil.trace_sinks import VIEWERS
+
+    p.add_argument("--rrd", default=None, metavar="FILE.rrd", help="Rerun recording to write "
+                   "(run: default a new one per session; never overwritten)")
+    p.add_argument("--viewer", choices=VIEWERS, default="auto",
+                   help="also stream live to a native viewer (spawn) or the web viewer (web); "
+                   "auto: spawn where a display exists")
+    p.add_argument("--connect", default=None, metavar="URL",
+                   help="also stream live to a Rerun viewer/sink at this gRPC URL on loopback")
+    p.add_argument("--decimate", type=int, default=1, metavar="N",
+                   help="trace every Nth control tick of the series (long runs; default 1: all)")
+    p.add_argument("--canlog", default=None, metavar="FILE",
+                   help="record every frame of the bus with python-can (.blf .asc .log .csv .mf4)")
+
+
+def check_common(args) -> None:
+    if not 1 <= args.decimate <= 1000:
+        raise ArmhilError(f"DECIMATE must be 1..1000, got {args.decimate}")
+    if args.payload is not None and not (math.isfinite(args.payload) and 0 <= args.payload <= 200):
+        raise ArmhilError(f"PAYLOAD must be 0..200 kg, got {args.payload}")
+
+
+def add_subparser(subparsers):
+    p = subparsers.add_parser("run", help="run firmware + plant and print what happens (make run)",
+                              description=__doc__, epilog=EXAMPLE)
+    p.add_argument("--run", dest="run_name", default=None, metavar="NAME",
+                   help="name of this stack (default $ARMHIL_RUN, else 'default')")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep (default): the plant steps when the firmware has answered, "
+                   "paced to the wall clock at --rtf; realtime: both free-running at 1 kHz")
+    p.add_argument("--rtf", type=finite_float, default=1.0,
+                   help="lockstep: real-time factor to pace to (default 1.0; 0: as fast as it runs)")
+    p.add_argument("--sched", choices=("fifo", "normal"), default="fifo",
+                   help="realtime: ask for SCHED_FIFO and a CPU per process where permitted "
+                   "(default), or keep normal scheduling, as an unprivileged user gets")
+    p.add_argument("--gains", default="default", help="gain preset in configs/gains (default: default)")
+    p.add_argument("--payload", type=finite_float, default=None, metavar="KG",
+                   help="end-effector mass, kg (default configs/robot.toml)")
+    p.add_argument("--firmware", default=None, metavar="PATH",
+                   help="the firmware to run: a Linux build of armfw or the Cortex-M4 image "
+                   "(default $ARMHIL_FIRMWARE, else build/armfw)")
+    p.add_argument("--allow-real-network", action="store_true")
+    add_trace_options(p)
+    p.set_defaults(func=_do_run)
+
+
+def shown(path: Path) -> str:
+    """A path as a user in the checkout types it."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def bus_words(interface: str, channel: str) -> str:
+    if interface == "udp_multicast":
+        port = config.bus().get("udp_port")
+        where = ("a private network namespace" if os.environ.get("ARMHIL_NETNS") == "1"
+                 else "THE REAL NETWORK (--allow-real-network)")
+        return f"udp_multicast {channel}:{port} inside {where}"
+    return f"{interface} {channel}"
+
+
+def open_trace(rrd: Path, args, node: int, payload: float | None):
+    """The run's tracer (always to rrd; VIEWER=, CONNECT=; through the
+    namespace bridge where there is one) and CAN log (CANLOG=): the listeners."""
+    from armhil.canlog import CanLog
+    from armhil.nsbridge import rerun_sinks
+    from armhil.trace import open_tracer
+
+    viewer, connect = rerun_sinks(args.viewer, args.connect)
+    if viewer == "auto":
+        from armhil.trace_sinks import default_viewer
+        viewer = default_viewer()
+    tracer = open_tracer(rrd, viewer, connect, node=node, payload_kg=payload,
+                         decimate=args.decimate)
+    if connect != args.connect:         # through the namespace bridge
+        tracer.live_words = ("live to " + (args.connect or f"the {args.viewer} viewer")
+                             + " (out of the private namespace through armhil.nsbridge)")
+    elif tracer.plan.url:
+        tracer.live_words = "live to " + tracer.plan.describe()
+    else:
+        tracer.live_words = None
+    listeners = [tracer]
+    if args.canlog:
+        listeners.append(CanLog(args.canlog))
+    return tracer, listeners
+
+
+def received(stack, bus, keep_going):
+    """The frames of bus while keep_going(), checking about once a second
+    that firmware and plant are still running (Stack.check_alive)."""
+    last_check = 0.0
+    while keep_going():
+        rx = bus.recv(timeout=0.2)
+        now = time.monotonic()
+        if now - last_check > 1.0:
+            stack.check_alive()
+            last_check = now
+        if rx is not None:
+            yield rx
+
+
+def _do_run(args) -> int:
+    from armproto.bus import open_bus
+    from armhil.events import EventReporter
+    from armhil.launch import Stack
+    from armhil.recording import write_manifest
+    from armhil.rundir import new_session, point_latest, run_name
+
+    check_common(args)
+    if not (math.isfinite(args.rtf) and 0 <= args.rtf <= 1000):
+        raise ArmhilError(f"RTF must be 0..1000 (0: as fast as it runs), got {args.rtf}")
+    name = run_name(args.run_name)
+    lockstep = args.mode == "lockstep"
+    rtf = None if not lockstep or args.rtf == 0 else args.rtf
+    stack = Stack(lockstep=lockstep, rtf=rtf, realtime_sched=not lockstep and args.sched == "fifo",
+                  gains=args.gains, payload=args.payload, allow_real_network=args.allow_real_network,
+                  firmware=args.firmware)
+    for what, path in (("RRD", args.rrd), ("CANLOG", args.canlog)):
+        if path and Path(path).exists():
+            raise ArmhilError(f"{what}={path} exists: a run never overwrites a recording "
+                              f"(choose another {what}=" + (", or leave RRD= out for a timestamped one)"
+                                                            if what == "RRD" else ")"))
+    bus = open_bus(stack.interface, stack.channel, allow_real_network=args.allow_real_network)
+    try:
+        stack.refuse_if_taken(bus)
+    except BaseException:
+        bus.shutdown()
+        raise
+    session = new_session(name)
+    stack.log_dir = session.dir
+    rrd = Path(args.rrd) if args.rrd else session.recording
+    tracer, listeners = open_trace(rrd, args, stack.node, stack.payload)
+    point_latest(session, rrd)
+    reporter = EventReporter(stack.gains)
+    stop = {"now": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    t_wall = time.monotonic()
+    rc = 0
+    try:
+        payload = stack.payload if stack.payload is not None else stack.robot["mass"]["ee_mass_kg"]
+        print(f"armhil: run '{name}': firmware and plant in {stack.mode}, gains {stack.gains_name}, "
+              f"payload {payload:g} kg\n"
+              f"armhil: firmware {stack.firmware.words()}\n"
+              f"armhil: on {bus_words(stack.interface, stack.channel)}, node {stack.node}; "
+              f"logs in {shown(session.dir)}", flush=True)
+        stack.start(bus)
+        if not stack.lockstep:
+            for proc, how in stack.scheduling().items():
+                print(f"armhil: {proc} scheduling: {how}"
+                      + ("" if "FIFO" in how or not stack.realtime_sched
+                         else " (real-time priority not permitted here)"),
+                      flush=True)
+        run_opt = f" --run {name}" if name != "default" else ""
+        ns = "scripts/armhil-ns exec" + run_opt + " -- " if os.environ.get("ARMHIL_NETNS") == "1" else ""
+        print("armhil: running. From another terminal in this directory:\n"
+              f"    .venv/bin/armctl goal 1.2 0.5 1.4 --wait{run_opt}\n"
+              f"    .venv/bin/armctl status{run_opt}\n"
+              + (f"    {ns}CMD ...      (any other tool, on the same bus)\n" if ns else "")
+              + f"armhil: recording to {shown(rrd)} (also .run/latest.rrd; view: .venv/bin/rerun "
+              ".run/latest.rrd)\n"
+              + (f"armhil: trace {tracer.live_words}\n" if tracer.live_words else "")
+              + (f"armhil: CAN log: {shown(Path(args.canlog))}\n" if args.canlog else "")
+              + "armhil: every state change, fault and goal is printed below. Ctrl-C stops everything.",
+              flush=True)
+        for rx in received(stack, bus, lambda: not stop["now"]):
+            for listener in listeners:
+                listener.on_message_received(rx)
+            d = decode(rx, stack.node)
+            if d is not None:
+                for line in reporter.feed(*d):
+                    print(line, flush=True)
+    except KeyboardInterrupt:
+        pass
+    except ArmhilError as e:
+        print(f"armhil: error: {e}", file=sys.stderr, flush=True)
+        rc = 1
+    finally:
+        stack.stop()
+        for listener in listeners:
+            listener.stop()
+        bus.shutdown()
+        write_manifest(rrd, samples=tracer.samples, **tracer.counters())
+        wall = time.monotonic() - t_wall
+        sim = (reporter.clock.step or 0) * DT_S
+        print(f"armhil: stopped after {sim:.1f} s simulated in {wall:.1f} s "
+              f"(real-time factor {sim / wall if wall > 0 else 0:.3f}"
+              + (f", lowest {reporter.rtf_min:.2f}" if reporter.rtf_min is not None else "") + "); "
+              f"faults: {', '.join(reporter.faults) or 'none'}; firmware deadline misses "
+              f"{reporter.misses_total}; plant late ticks {reporter.late_total}, slips "
+              f"{reporter.slips_total}\n"
+              f"armhil: recording {shown(rrd)} ({tracer.samples} samples, {tracer.lost()} trace frames "
+              f"lost; check: "
+              f".venv/bin/armctl verify {shown(rrd)})",
+              flush=True)
+    return rc

@@ -1,0 +1,188 @@
+"""Assertions on a rig run whose failure messages name the tick, the signal
+and the values, so that a red test says what the firmware did.
+
+    from armrig import expect
+    expect.reached(goal, within_mm=1.0, by_s=3.0, rig=rig)
+    expect.no_fault(rig)
+    expect.torque_zero_within(rig, after_tick=estop_tick, ticks=1)
+    expect.fault(rig, "ENCODER_SEQUENCE", within_ticks=2, after_tick=k)
+    expect.bounded(rig, "TQ_TAU1", limit=3000.0)
+
+Each raises ExpectationFailed (an AssertionError) with one line that says what
+was expected and what happened where. Ticks are the rig's physics ticks
+(rig.tick; a frame's tick is the tick of the encoder frame it answers).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from armproto.dbc import codes, name_of
+from armproto.ticks import DT_S
+
+from .record import Recording, RecordError, signal_owner
+
+_TORQUES = ("TQ_TAU0", "TQ_TAU1", "TQ_TAU2")
+
+
+class ExpectationFailed(AssertionError):
+    """An expectation on a rig run that did not hold (its message says where)."""
+
+
+def _recording(run) -> Recording:
+    return getattr(run, "run_data", run)
+
+
+def _t(tick: int) -> str:
+    return f"tick {tick} (t = {tick * DT_S:.3f} s)"
+
+
+def reached(goal, within_mm: float, by_s: float | None = None, rig=None) -> None:
+    """The goal was reached, its final error at most within_mm (the firmware's
+    GS_ERROR; with rig, also the plant's true tip distance now), by_s
+    simulated seconds after it was sent."""
+    f = goal.final
+    if f is None:
+        raise ExpectationFailed(f"goal {goal.goal_id} {list(goal.xyz)} (sent at {_t(goal.tick)}): "
+                                "no final status yet")
+    if f.status != "reached":
+        why = f.reason or ""
+        if f.reason == "fault":
+            why = f"fault {f.fault}"
+        raise ExpectationFailed(f"goal {goal.goal_id} {list(goal.xyz)} (sent at {_t(goal.tick)}): "
+                                f"{f.status} ({why}) at {_t(goal.final_tick)}, expected reached")
+    if f.error_mm is not None and f.error_mm > within_mm:
+        raise ExpectationFailed(f"goal {goal.goal_id} {list(goal.xyz)}: reached at "
+                                f"{_t(goal.final_tick)} with GS_ERROR {f.error_mm:.3f} mm > {within_mm:g} mm")
+    if by_s is not None and goal.final_tick is not None:
+        took = (goal.final_tick - goal.tick) * DT_S
+        if took > by_s + 1e-9:
+            raise ExpectationFailed(f"goal {goal.goal_id} {list(goal.xyz)}: reached at "
+                                    f"{_t(goal.final_tick)}, {took:.3f} s after it was sent at "
+                                    f"{_t(goal.tick)}: expected within {by_s:g} s")
+    if rig is not None:
+        tip = rig.plant.ee_position()
+        err = float(np.linalg.norm(tip - np.asarray(goal.xyz))) * 1e3
+        if err > within_mm:
+            raise ExpectationFailed(f"goal {goal.goal_id} {list(goal.xyz)}: the plant's tip is "
+                                    f"{err:.3f} mm from it at {_t(rig.tick)} (true position "
+                                    f"{np.round(tip, 5).tolist()}), expected <= {within_mm:g} mm")
+
+
+def _status(run, frm: int = 0, to: int | None = None):
+    s = _recording(run).signals("FW_STATUS")
+    keep = (s["tick"] >= frm) & (s["tick"] <= (np.iinfo(np.int64).max if to is None else to))
+    return s["tick"][keep], s["FS_STATE"][keep].astype(int), s["FS_FAULT"][keep].astype(int)
+
+
+def _fault_events(run):
+    """(tick, fault code) of every FW_STATUS and GOAL_STATUS that names a fault."""
+    rec = _recording(run)
+    out = []
+    fs = rec.signals("FW_STATUS")
+    out += [(int(k), int(c)) for k, c in zip(fs["tick"], fs["FS_FAULT"]) if c]
+    gs = rec.signals("GOAL_STATUS")
+    out += [(int(k), int(c)) for k, c in zip(gs["tick"], gs["GS_FAULT"]) if c]
+    return sorted(out)
+
+
+def no_fault(run, frm: int = 0, to: int | None = None) -> None:
+    """No frame of the firmware named a fault between ticks frm and to."""
+    for k, c in _fault_events(run):
+        if k >= frm and (to is None or k <= to):
+            raise ExpectationFailed(f"fault {name_of('FW_STATUS', 'FS_FAULT', c)} reported at {_t(k)} "
+                                    f"(FW_STATUS/GOAL_STATUS), expected none"
+                                    + (f" from tick {frm}" if frm else ""))
+
+
+def fault(run, name: str, within_ticks: int, after_tick: int = 0) -> int:
+    """The firmware reported fault `name` within within_ticks of after_tick
+    (its first report; heartbeats come every 100 ticks, so allow for them).
+    Returns the tick of that report."""
+    code = codes("FW_STATUS", "FS_FAULT").get(name.lower())
+    if code is None:
+        raise ExpectationFailed(f"no fault {name!r} in the DBC (have: "
+                                f"{', '.join(n.upper() for n in codes('FW_STATUS', 'FS_FAULT'))})")
+    seen = [(k, c) for k, c in _fault_events(run) if k >= after_tick]
+    hit = next((k for k, c in seen if c == code), None)
+    if hit is None or hit - after_tick > within_ticks:
+        other = (f"; first fault reported: {name_of('FW_STATUS', 'FS_FAULT', seen[0][1])} at "
+                 f"{_t(seen[0][0])}" if seen else "; no fault reported at all")
+        at = f" at {_t(hit)}, {hit - after_tick} ticks after" if hit is not None else ""
+        raise ExpectationFailed(f"expected fault {name.upper()} within {within_ticks} ticks of "
+                                f"{_t(after_tick)}{at}{other if hit is None else ''}")
+    return hit
+
+
+def torque_zero_within(run, after_tick: int, ticks: int = 1, until_tick: int | None = None) -> None:
+    """Every TORQUE_SETPOINT from after_tick + ticks on (to until_tick) is zero
+    on every joint with the brake requested."""
+    s = _recording(run).signals("TORQUE_SETPOINT")
+    start = after_tick + ticks
+    seen = False
+    for i, k in enumerate(s["tick"]):
+        if k < start or (until_tick is not None and k > until_tick):
+            continue
+        seen = True
+        for name in _TORQUES:
+            if s[name][i] != 0.0:
+                raise ExpectationFailed(f"TORQUE_SETPOINT.{name} = {s[name][i]:g} N*m at {_t(int(k))}, "
+                                        f"{int(k) - after_tick} ticks after {_t(after_tick)}: expected "
+                                        f"0 within {ticks} tick(s)")
+        if s["TQ_BRAKE"][i] != 1:
+            raise ExpectationFailed(f"TORQUE_SETPOINT.TQ_BRAKE = 0 at {_t(int(k))}, "
+                                    f"{int(k) - after_tick} ticks after {_t(after_tick)}: expected the "
+                                    f"brake within {ticks} tick(s)")
+    if not seen:
+        raise ExpectationFailed(f"no TORQUE_SETPOINT from {_t(start)} on: run the rig past it")
+
+
+def bounded(run, signal: str, limit: float, frm: int = 0, to: int | None = None) -> None:
+    """|signal| <= limit on every frame between ticks frm and to."""
+    try:
+        ticks, values = _recording(run).signal(signal)
+    except RecordError as e:
+        raise ExpectationFailed(str(e)) from None
+    for k, v in zip(ticks, values):
+        if k < frm or (to is not None and k > to):
+            continue
+        if not (math.isfinite(v) and abs(v) <= limit):
+            raise ExpectationFailed(f"{signal_owner()[signal]}.{signal} = {v:g} at {_t(int(k))}: "
+                                    f"expected |{signal}| <= {limit:g}")
+
+
+def state(rig, want: str) -> None:
+    """The firmware is in state `want` (as its last frames said)."""
+    if rig.state != want.upper():
+        raise ExpectationFailed(f"the firmware is {rig.state} (fault {rig.fault}) at {_t(rig.tick)}, "
+                                f"expected {want.upper()}")
+
+
+def counter(rig, name: str, at_least: int = 1, since: dict | None = None) -> int:
+    """FW_COUNTERS counter `name` (e.g. bad_length) is at least at_least
+    (above its value in `since`, a dict of counters taken earlier). Returns it."""
+    from armhil.client import COUNTER_NAMES
+
+    now = counters(rig)
+    if name not in now:
+        raise ExpectationFailed(f"no counter {name!r} in FW_COUNTERS yet (have: {', '.join(sorted(now)) or 'none: run a heartbeat first'})"
+                                if now else "no FW_COUNTERS frame yet: run the rig through a heartbeat (100 ticks)")
+    got = now[name] - (since or {}).get(name, 0)
+    if got < at_least:
+        raise ExpectationFailed(f"FW_COUNTERS.{name} rose by {got} by {_t(rig.tick)}, expected >= {at_least}")
+    assert name in COUNTER_NAMES.values()
+    return got
+
+
+def counters(rig) -> dict[str, int]:
+    """Every FW_COUNTERS page the rig has seen, merged: {name: value}."""
+    from armhil.client import COUNTER_NAMES
+
+    out = {}
+    for page in rig.counters.values():
+        for k, v in page.items():
+            if k in COUNTER_NAMES:
+                out[COUNTER_NAMES[k]] = int(v)
+    return out
