@@ -20,6 +20,7 @@
 #   mk/protocol.mk  protocol-doc, busload
 #   mk/vcan.mk      test-vcan
 #   mk/screenshot.mk  screenshot (a recording in the Rerun web viewer, headless)
+#   mk/mutants.mk   mutants (deliberately broken firmware builds the tests must catch)
 PY       ?= python3
 VENV     := .venv
 BIN      := $(VENV)/bin
@@ -60,7 +61,7 @@ $(STAMP): pyproject.toml
 firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so
 
 include mk/gen.mk mk/core.mk mk/port.mk mk/test.mk mk/checks.mk mk/fuzz.mk mk/bench.mk \
-        mk/protocol.mk mk/vcan.mk mk/screenshot.mk
+        mk/protocol.mk mk/vcan.mk mk/screenshot.mk mk/mutants.mk
 
 test: all test-builds
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q

@@ -43,6 +43,9 @@ def add_subparser(subparsers):
                    help="the firmware: a Linux build of armfw or the Cortex-M4 image (default build/armfw)")
     p.add_argument("--dwell", type=finite_float, default=0.5, metavar="S",
                    help="simulated seconds to hold a reached goal before measuring its error (0.5)")
+    p.add_argument("--goal-timeout", type=finite_float, default=None, metavar="S",
+                   help="simulated seconds to wait for each goal's end (default: the firmware's "
+                   "goal timeout, configs/rates.toml, + 0.5 s)")
     p.add_argument("--logs", default=str(ROOT / "build" / "demo-logs"), metavar="DIR",
                    help="where the firmware's log goes (default build/demo-logs)")
     p.add_argument("--bus", choices=("auto", "private"), default="auto",
@@ -60,6 +63,8 @@ def _do_demo(args) -> int:
     check_common(args)
     if not 0 <= args.dwell <= 60:
         raise ArmhilError(f"--dwell must be 0..60 s, got {args.dwell}")
+    if args.goal_timeout is not None and not 0 < args.goal_timeout <= 3600:
+        raise ArmhilError(f"--goal-timeout must be 0..3600 s, got {args.goal_timeout}")
     goals = read_goals(args.goals)
     rrd = Path(args.rrd or ROOT / "build" / "demo.rrd")
     rig = Rig(args.firmware, gains=args.gains, payload_kg=args.payload, log_dir=args.logs,
@@ -72,7 +77,7 @@ def _do_demo(args) -> int:
         print(f"demo: logs in {shown(rig.log_dir)}", flush=True)
         rig.enable()
         for k, xyz in enumerate(goals):
-            row = rig.path([xyz], dwell_s=args.dwell)[0]
+            row = rig.path([xyz], dwell_s=args.dwell, timeout_s=args.goal_timeout)[0]
             rows.append(row)
             extra = (f"error {row['error_mm']:.3f} mm (plant, after {args.dwell:g} s), "
                      f"{row['time_s']:.3f} s to reach (firmware)" if row["error_mm"] is not None

@@ -174,6 +174,8 @@ class Rig:
                    (SocketCAN: the real kernel path), else private
     log_dir        keep the firmware's log there (default: a temporary folder,
                    removed at close unless the firmware failed)
+    bus_address    (group, port) for the private bus instead of a fresh one (two
+                   rigs on one bus: the isolation test's negative control)
     """
 
     def __init__(self, firmware: str | Path | Firmware | None = None, *,
@@ -181,7 +183,8 @@ class Rig:
                  model_payload_kg: float | None = None, robot: dict | None = None,
                  firmware_args: list[str] | tuple[str, ...] = (), encoder_noise_rad: float = 0.0,
                  frame_loss: float = 0.0, seed: int = 0, node: int = 1, answer_timeout_s: float = ANSWER_TIMEOUT_S,
-                 log_dir: str | Path | None = None, bus: str = "private"):
+                 log_dir: str | Path | None = None, bus: str = "private",
+                 bus_address: tuple[str, int] | None = None):
         check_payload(payload_kg)
         check_payload(model_payload_kg)
         if not 0 <= node <= NODE_MASK:
@@ -193,6 +196,7 @@ class Rig:
         if bus not in ("private", "auto"):
             raise RigError(f"bus must be 'private' or 'auto', got {bus!r}")
         self.bus = bus
+        self.bus_address = bus_address
         self.bus_words = ""
         self.firmware = firmware if isinstance(firmware, Firmware) else Firmware.at(firmware)
         self.gains_name = gains if isinstance(gains, str) else "custom"
@@ -284,7 +288,7 @@ class Rig:
             return armbus.link_spec("socketcan", channel)
         if not netns.entered() and os.environ.get("ARMHIL_NETNS") != "1":
             netns.enter()
-        group, port = _bus_address()
+        group, port = self.bus_address or _bus_address()
         self._bus = armbus.open_bus("udp_multicast", group, port=port)
         self.bus_words = f"udp_multicast {group}:{port} in a private network namespace"
         return armbus.link_spec("udp_multicast", group, port)
@@ -440,12 +444,14 @@ class Rig:
                     name_of("PARAM_ACK", "PA_RESULT", sig["PA_RESULT"]).lower(),
                     value=float(sig["PA_VALUE"]), tick=self.tick)
             elif name == "GOAL_STATUS":
-                self.state = name_of("GOAL_STATUS", "GS_STATE", sig["GS_STATE"])
-                self.fault = name_of("GOAL_STATUS", "GS_FAULT", sig["GS_FAULT"])
+                # the heartbeat repeats the last goal status with the state it
+                # was sent in: only a new one says where the firmware is now
                 g = self.goals.get(int(sig["GS_GOAL_ID"]))
-                if g is not None and g.waiter.feed(name, sig) is not None and g.final is not None \
-                        and g.final_tick is None:
-                    g.final_tick = self.tick
+                if g is not None and g.waiter.feed(name, sig) is not None:
+                    self.state = name_of("GOAL_STATUS", "GS_STATE", sig["GS_STATE"])
+                    self.fault = name_of("GOAL_STATUS", "GS_FAULT", sig["GS_FAULT"])
+                    if g.final is not None and g.final_tick is None:
+                        g.final_tick = self.tick
             elif name == "FW_COUNTERS":
                 self.counters[int(sig["FC_PAGE"])] = sig
 
@@ -646,12 +652,15 @@ class Rig:
         self.events.append(Event(self.tick, "fault", {"fault": "stall", "joint": joint, "ticks": ticks}))
 
     # -- a path of goals (the demo's, the trials') -------------------------------------------------
-    def path(self, goals, dwell_s: float = 0.5, stop_on_fault: bool = True) -> list[dict]:
+    def path(self, goals, dwell_s: float = 0.5, stop_on_fault: bool = True,
+             timeout_s: float | None = None) -> list[dict]:
         """Each goal in turn, the next once the last has ended (and, if
         reached, held for dwell_s): one row per goal with its expected
         outcome (reachable or not, judged in numpy from the robot config),
-        status, reason, error_mm (the plant's true tip distance after the
-        dwell) and time_s (the firmware's time from acceptance to reached).
+        status, reason, error_mm (the plant's true tip distance, after the
+        dwell if reached, when it ended if aborted) and time_s (the
+        firmware's GS_ELAPSED: from acceptance to the end). timeout_s: the
+        simulated time to wait for each goal's end (wait_goal's default).
         A fault ends the path."""
         rows = []
         for xyz in goals:
@@ -666,13 +675,14 @@ class Rig:
                 row["status"], row["reason"] = "rejected", f"not sendable: {e}"
                 continue
             try:
-                final = self.wait_goal(g)
+                final = self.wait_goal(g, timeout_s)
             except RigError:
                 row["status"], row["reason"] = "timeout", "no final status from the firmware"
                 continue
             row["status"], row["reason"] = final.status, final.reason
-            if final.status == "reached":
-                self.run(seconds=dwell_s)
+            if final.status in ("reached", "aborted"):
+                if final.status == "reached":
+                    self.run(seconds=dwell_s)
                 tip = self.plant.ee_position()
                 row["error_mm"] = round(float(np.linalg.norm(tip - np.asarray(xyz))) * 1e3, 4)
                 row["time_s"] = round(final.elapsed_s, 3)

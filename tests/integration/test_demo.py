@@ -82,6 +82,8 @@ def goal_runs(log_path, goals, node: int) -> list[dict]:
                    "motion_start": None, "motion_end": 0.0, "sp_start": sp, "sp_end": sp}
         elif name == "SETPOINT_TRACE":
             new = (s["SP_Q0"], s["SP_Q1"], s["SP_Q2"])
+            if sp is None and cur is not None:     # the first trace: the hold before the goal
+                cur["sp_start"] = cur["sp_end"] = sp = new
             if cur is not None and new != sp:
                 t = (ticks - cur["t0"]) * dt
                 if cur["motion_start"] is None:

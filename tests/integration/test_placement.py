@@ -1,6 +1,6 @@
 """Where the stack's processes run: in lockstep firmware and plant share one
-CPU (they only ever run in turn), arms on one bus take the CPUs in turn;
-ARMHIL_OLD_PATHS=affinity leaves them to the scheduler."""
+CPU (they only ever run in turn), arms on one bus take the CPUs in turn; in
+real time they are left to the scheduler (SCHED=normal)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 
 def cpus_of(stack):
-    return {name: os.sched_getaffinity(p.pid) for name, p in stack.procs.items()}
+    return {name: os.sched_getaffinity(c.pid) for name, c in stack.children.items()}
 
 
 @pytest.fixture
@@ -21,8 +21,7 @@ def two_cpus():
     return cpus
 
 
-def test_lockstep_firmware_and_plant_share_one_cpu(make_stack, two_cpus, monkeypatch):
-    monkeypatch.delenv("ARMHIL_OLD_PATHS", raising=False)
+def test_lockstep_firmware_and_plant_share_one_cpu(make_stack, two_cpus):
     stack, _ = make_stack(lockstep=True)
     c = cpus_of(stack)
     assert c["firmware"] == c["plant"] == {two_cpus[-1]}
@@ -30,8 +29,7 @@ def test_lockstep_firmware_and_plant_share_one_cpu(make_stack, two_cpus, monkeyp
     assert cpus_of(other)["plant"] == cpus_of(other)["firmware"] == {two_cpus[-2]}
 
 
-def test_the_old_path_leaves_placement_to_the_scheduler(make_stack, two_cpus, monkeypatch):
-    monkeypatch.setenv("ARMHIL_OLD_PATHS", "affinity")
-    stack, _ = make_stack(lockstep=True)
+def test_normal_real_time_leaves_placement_to_the_scheduler(make_stack, two_cpus):
+    stack, _ = make_stack(lockstep=False, realtime_sched=False)
     c = cpus_of(stack)
     assert c["firmware"] == c["plant"] == set(two_cpus)

@@ -19,7 +19,7 @@ def test_realtime_processes_lock_memory_when_given_fifo(make_stack):
     stack, _ = make_stack(lockstep=False, realtime_sched=True)
     sched = stack.scheduling()
     assert set(sched) == {"firmware", "plant"}, sched
-    for name, p in stack.procs.items():
+    for name, p in stack.children.items():
         fifo = os.sched_getscheduler(p.pid) == os.SCHED_FIFO
         locked = vm_locked_kb(p.pid)
         assert (locked > 0) == fifo, (name, sched[name], locked)

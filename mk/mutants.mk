@@ -1,0 +1,18 @@
+# mk/mutants.mk: deliberately broken firmware, one mutation each
+# (tests/mutants/NAME.sed), to prove that the scenarios, the plugin's
+# assertions and `armctl diff` catch a broken build:
+#   make mutants   build/mutants/NAME/armfw for every tests/mutants/*.sed
+# Each is the real armfw (same port objects, same flags) with one line of
+# the core changed; scripts/build_mutant.sh refuses a mutation that no longer
+# changes anything.
+MUTANTS := $(basename $(notdir $(wildcard tests/mutants/*.sed)))
+
+.PHONY: mutants
+mutants: $(MUTANTS:%=$(BUILD)/mutants/%/armfw)
+
+$(BUILD)/mutants/%/armfw: tests/mutants/%.sed scripts/build_mutant.sh $(CORE_SRCS) \
+                          $(wildcard firmware/core/src/*.h firmware/core/include/fw/*.h) \
+                          $(PORT_OBJS) $(BUILD)/native/gen/arm.o
+	scripts/build_mutant.sh $* $(@D)/src
+	$(CC) -std=c11 $(CFLAGS) -mgeneral-regs-only $(WARN) $(CORE_INC) -Wl,--gc-sections -o $@ \
+	    $(@D)/src/*.c $(BUILD)/native/gen/arm.o $(PORT_OBJS) -lm
