@@ -7,7 +7,8 @@
 #                       over the port's CAN link; build/libpycan_msgpack.so:
 #                       the msgpack codec alone, for ctypes
 #   make sanitize-test  build/csan/test_core_sanitized: the core's host unit
-#                       tests (tests/csan) over the sanitised core
+#                       tests (tests/csan, on the test rig tests/rig) over the
+#                       sanitised core
 #   build/arm/arm_kin_check  the Cortex-M4 build of the kinematics for
 #                       qemu-arm (tests/core/test_floatfree.py), when
 #                       arm-none-eabi-gcc is installed
@@ -43,10 +44,31 @@ $(BUILD)/libpycan_msgpack.so: $(PORT_DIR)/pycan_msgpack.c $(PORT_DIR)/pycan_msgp
 	@mkdir -p $(@D)
 	$(CC) $(LINK_FLAGS) $(CFLAGS) -fPIC -shared -o $@ $<
 
+# $(call c_objects,OUT,SRC,COMPILER,FLAGS): one rule for every C file of the
+# test programs: OUT/%.o from SRC/%.c, with the warnings and dependency
+# files; FLAGS are the variant's (mk/core.mk) and the include paths.
+define c_objects
+$(1)/%.o: $(2)/%.c | $$(GEN_HDRS)
+	@mkdir -p $$(@D)
+	$(3) $(4) $$(WARN) $$(DEPFLAGS) -c $$< -o $$@
+-include $$(wildcard $(1)/*.d)
+endef
+
+# The test rig (tests/rig: frames by the codec, a fake clock, RIG_CHECK),
+# compiled in each variant that links it: $(call rig_objs,VARIANT_DIR).
+RIG_SRCS := $(sort $(wildcard tests/rig/*.c))
+RIG_INC  := $(CORE_INC) -Itests
+rig_objs  = $(RIG_SRCS:tests/rig/%.c=$(1)/rig/%.o)
+$(eval $(call c_objects,$(BUILD)/csan/rig,tests/rig,$(SAN_CC),$(CSAN_FLAGS) $(RIG_INC)))
+
+# The sanitised unit tests: the runner and a suite per subject (tests/csan).
+CSAN_SRCS := $(sort $(wildcard tests/csan/*.c))
+CSAN_OBJS := $(CSAN_SRCS:tests/csan/%.c=$(BUILD)/csan/tests/%.o)
+$(eval $(call c_objects,$(BUILD)/csan/tests,tests/csan,$(SAN_CC),$(CSAN_FLAGS) $(RIG_INC)))
+
 sanitize-test: $(BUILD)/csan/test_core_sanitized
-$(BUILD)/csan/test_core_sanitized: tests/csan/test_core_sanitized.c $(csan_LIB) $(GEN_HDRS)
-	@mkdir -p $(@D)
-	$(SAN_CC) $(CSAN_FLAGS) $(WARN) $(CORE_INC) -o $@ $< $(csan_LIB)
+$(BUILD)/csan/test_core_sanitized: $(CSAN_OBJS) $(call rig_objs,$(BUILD)/csan) $(csan_LIB)
+	$(SAN_CC) $(CSAN_FLAGS) -o $@ $^
 
 # The kinematics for Cortex-M4 as a freestanding program for qemu-arm; the
 # test compares its output with build/libfwcore.so's, bit for bit.

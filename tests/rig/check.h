@@ -1,0 +1,71 @@
+/*
+ * rig/check.h: RIG_CHECK, the one check of the C test programs: the
+ * sanitised unit tests (tests/csan), the fuzz harnesses (fuzz/) and the tick
+ * benchmark (bench/bench_tick.c).
+ *
+ *   RIG_CHECK(cond);                  cond must hold
+ *   RIG_CHECK(cond, fmt, value...);   the same; a failure also prints the
+ *                                     values, formatted as by printf(fmt, ...)
+ *
+ * A failure reports where, what and (with fmt) the values, as TAP
+ * diagnostics:
+ *   #   tests/csan/test_motion.c:41: check failed: st == FW_GOAL_REJECTED
+ *   #     status 1 reason 0
+ * By default it goes to stderr and the program abort()s: a fuzzer saves the
+ * input as a crash, a benchmark stops rather than time a broken run. A test
+ * runner calls rig_check_keep_going() first: failures then go to stdout,
+ * between its "ok" / "not ok" lines, are counted (rig_check_failures()) and
+ * the program carries on.
+ *
+ * cond is evaluated once; the values only when the check fails. At most 9
+ * values. A condition with a comma outside parentheses must be put in
+ * parentheses, as for any macro argument. One thread: the counts are plain
+ * statics.
+ */
+#ifndef RIG_CHECK_H
+#define RIG_CHECK_H
+
+#include <stdbool.h>
+
+/* Report failures on stdout, count them, and return (instead of aborting). */
+void rig_check_keep_going(void);
+
+/* Checks evaluated, and of those failed, since the program started. */
+unsigned long rig_check_made(void);
+unsigned long rig_check_failures(void);
+
+#define RIG_CHECK(...)                                                         \
+    RIG_CHECK_PICK_(__VA_ARGS__, RIG_CHECK_VALUES_, RIG_CHECK_VALUES_,         \
+                    RIG_CHECK_VALUES_, RIG_CHECK_VALUES_, RIG_CHECK_VALUES_,   \
+                    RIG_CHECK_VALUES_, RIG_CHECK_VALUES_, RIG_CHECK_VALUES_,   \
+                    RIG_CHECK_VALUES_, RIG_CHECK_VALUES_, RIG_CHECK_BARE_,     \
+                    RIG_CHECK_NO_VALUES_)(#__VA_ARGS__, __VA_ARGS__)
+
+/* ---- the machinery behind RIG_CHECK (not for direct use) ---------------- */
+
+/* The 12th argument: RIG_CHECK_BARE_ for a lone condition, else
+ * RIG_CHECK_VALUES_ (ISO C needs an argument behind "..."). The arguments
+ * are spelt as written (#__VA_ARGS__, before any macro in them expands):
+ * the report prints that spelling up to its first top-level comma. */
+#define RIG_CHECK_PICK_(a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, which, ...) which
+
+#define RIG_CHECK_BARE_(text, cond)                                            \
+    do {                                                                       \
+        if (!rig_check_tally_((cond) ? true : false)) {                        \
+            rig_check_failed_(__FILE__, __LINE__, text);                       \
+        }                                                                      \
+    } while (0)
+
+#define RIG_CHECK_VALUES_(text, cond, ...)                                     \
+    do {                                                                       \
+        if (!rig_check_tally_((cond) ? true : false)) {                        \
+            rig_check_failed_values_(__FILE__, __LINE__, text, __VA_ARGS__);   \
+        }                                                                      \
+    } while (0)
+
+bool rig_check_tally_(bool ok);
+void rig_check_failed_(const char *file, int line, const char *text);
+void rig_check_failed_values_(const char *file, int line, const char *text, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+
+#endif /* RIG_CHECK_H */
