@@ -20,9 +20,7 @@
  *
  * After every call the invariants of fw/ctrl.h are checked (check()); a
  * violation prints what failed and aborts, which libFuzzer reports as a crash
- * and saves as an artefact. -DFZ_TOLERATE_KNOWN builds a variant that steps
- * around bugs already reported (see the #ifdefs), to explore past them; `make
- * fuzz` never uses it. Besides "no crash, no UB", they are: the state
+ * and saves as an artefact. Besides "no crash, no UB", they are: the state
  * is a valid fw_state_t and changes only by a transition of the header's
  * state machine caused by the frame (or tick) that allows it; every emitted
  * frame is a well-formed frame of ours; torques in every TORQUE_SETPOINT are
@@ -302,13 +300,6 @@ static void check_outbox(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_
             FZ_CHECK(tau[j] >= -lim && tau[j] <= lim, "torque %d of joint %d beyond its active "
                      "effort limit %d", tau[j], j, lim);
         }
-#ifdef FZ_TOLERATE_KNOWN
-        /* known bug (reported): a lockstep resend repeats a cached frame
-         * from before a state change */
-        if (b->answered && memcmp(o, &b->last_torque, sizeof *o) == 0) {
-            continue;
-        }
-#endif
         FZ_CHECK(t.tq_brake == 1u || c->state == FW_STATE_ENABLED,
                  "brake released in state %d", c->state);
         FZ_CHECK(c->state == FW_STATE_ENABLED ||
@@ -423,14 +414,6 @@ typedef struct {
 
 static void feed(run_t *r, const fw_can_frame_t *f)
 {
-#ifdef FZ_TOLERATE_KNOWN
-    /* known bug (reported): an e-stop before the first encoder frame is
-     * undone by that frame */
-    uint32_t base;
-    if (!r->c.have_encoder && accepted_frame(&r->cfg, f, &base) && base == ARM_ESTOP_FRAME_ID) {
-        return;
-    }
-#endif
     fw_outbox_t out;
     memset(&out, 0, sizeof out);
     const fw_ctrl_t before = r->c;
