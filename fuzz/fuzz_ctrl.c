@@ -12,23 +12,24 @@
  * fw_ctrl_cfg_check().
  *
  * Input: the two configuration bytes, then a program of operations that drive
- * one fw_ctrl_t (see run_op()): raw frames of any id, flags and length
- * 0..64; well-formed frames of each kind this firmware receives; encoder
- * frames that follow the set point (so that goals are reached and the PID
- * runs near its operating point); bursts of ticks. The outbox is drained
- * before every call, as the port does.
+ * one fw_ctrl_t on the test rig (tests/rig; see run_op()): raw frames of any
+ * id, flags and length 0..64; well-formed frames of each kind this firmware
+ * receives; encoder frames that follow the set point (so that goals are
+ * reached and the PID runs near its operating point); bursts of ticks. The
+ * outbox is drained before every call, as the port does.
  *
  * After every call the invariants of fw/ctrl.h are checked (check()); a
- * violation prints what failed and aborts, which libFuzzer reports as a crash
- * and saves as an artefact. Besides "no crash, no UB", they are: the state
- * is a valid fw_state_t and changes only by a transition of the header's
- * state machine caused by the frame (or tick) that allows it; every emitted
- * frame is a well-formed frame of ours; torques in every TORQUE_SETPOINT are
- * within the effort limit in force (PARAM_SET's, below the ceiling), and zero with the brake outside
- * ENABLED; the outbox holds <= FW_OUTBOX_MAX frames; counters never
- * decrease; frames_rx counts every frame and frames_rejected at most one per
- * frame, and it is the sum of its causes; another node's frame changes nothing but frames_rx; a rejected
- * frame changes no control state; outside ENABLED the set point, trajectory
+ * violation is a failed RIG_CHECK, which prints what failed and aborts:
+ * libFuzzer reports a crash and saves the input as an artefact. Besides "no
+ * crash, no UB", they are: the state is a valid fw_state_t and changes only
+ * by a transition of the header's state machine caused by the frame (or
+ * tick) that allows it; every emitted frame is a well-formed frame of ours;
+ * torques in every TORQUE_SETPOINT are within the effort limit in force
+ * (PARAM_SET's, below the ceiling), and zero with the brake outside ENABLED; the outbox holds <= FW_OUTBOX_MAX
+ * frames; counters never decrease; frames_rx counts every frame and
+ * frames_rejected at most one per frame, and it is the sum of its causes;
+ * another node's frame changes nothing but frames_rx; a rejected frame
+ * changes no control state; outside ENABLED the set point, trajectory
  * and PID states stay put; the tunables stay within their documented ranges;
  * the outbox, drained after every call, never overflows (outbox_overflow
  * stays 0: FW_OUTBOX_MAX suffices for the worst call).
@@ -43,21 +44,10 @@
 #include "arm.h"
 #include "fw/ctrl.h"
 #include "fw/ctrl_cfg.h"
+#include "rig/check.h"
+#include "rig/rig.h"
 
 #define MAX_TICKS_PER_INPUT 4000u    /* keeps every input fast */
-/* v (a compile-time double) in Q(bits), rounded to nearest */
-#define FZ_Q(v, bits) ((int32_t)((v) * (double)(1LL << (bits)) + ((v) >= 0 ? 0.5 : -0.5)))
-
-#define FZ_CHECK(cond, ...)                                                        \
-    do {                                                                           \
-        if (!(cond)) {                                                             \
-            fprintf(stderr, "fuzz_ctrl: invariant failed at %s:%d: %s\n  ",        \
-                    __FILE__, __LINE__, #cond);                                    \
-            fprintf(stderr, __VA_ARGS__);                                          \
-            fputc('\n', stderr);                                                   \
-            abort();                                                               \
-        }                                                                          \
-    } while (0)
 
 /* ---- input reader ------------------------------------------------------- */
 
@@ -91,12 +81,11 @@ static bool g_watchdogs_always_on; /* FUZZ_CTRL_WATCHDOGS=on */
 static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
 {
     static const int32_t effort_q16[4] = {
-        FZ_Q(3000.0, 16), FZ_Q(10.0, 16), FZ_Q(0.5, 16), FZ_Q(3276.0, 16)
+        RIG_Q(3000.0, 16), RIG_Q(10.0, 16), RIG_Q(0.5, 16), RIG_Q(3276.0, 16)
     };
     static const uint32_t rates[4] = {1000, 10, 20000, 250};
-    fw_ctrl_cfg_default(cfg);  /* configs/: every watchdog on */
-    cfg->lockstep = (b0 & 1u) != 0u;
-    cfg->node_id = (uint8_t)((b0 >> 1) & FW_NODE_MASK);
+    /* configs/: every watchdog on */
+    rig_cfg_default(cfg, (b0 & 1u) != 0u, (uint8_t)((b0 >> 1) & FW_NODE_MASK));
     cfg->params.grav_comp = (b0 & 0x20u) != 0u;
     cfg->rate_hz = rates[(b1 >> 3) & 3u];
     for (int j = 0; j < 3; j++) {
@@ -117,7 +106,7 @@ static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
         const uint32_t hz = cfg->rate_hz / 7u;
         cfg->status_hz = hz < 1u ? 1u : (hz > 1000u ? 1000u : hz);
         cfg->trace_divider = 1;
-        cfg->reach_tol_m_q24 = FZ_Q(0.05, 24);
+        cfg->reach_tol_m_q24 = RIG_Q(0.05, 24);
     }
     if ((b1 & 0x20u) != 0u) {
         cfg->trace_divider = 0;
@@ -128,15 +117,15 @@ static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
         cfg->following_error_ms = 0;
         cfg->saturation_ms = 0;
         cfg->host_timeout_ms = 0;
-        cfg->joint_limit_margin_rad_q28 = FZ_Q(1.0, 28);
+        cfg->joint_limit_margin_rad_q28 = RIG_Q(1.0, 28);
     }
     if ((b1 & 0x80u) != 0u) { /* a floor the elbow can meet, no shell tolerance */
-        cfg->kin.z_min_m_q24 = FZ_Q(0.5, 24);
+        cfg->kin.z_min_m_q24 = RIG_Q(0.5, 24);
         cfg->kin.shell_tol_m_q24 = 0;
     }
     fw_cfg_problem_t why[1];
-    FZ_CHECK(fw_ctrl_cfg_check(cfg, why, 1) == 0u, "harness configuration refused: %s %s",
-             why[0].field, why[0].reason);
+    RIG_CHECK(fw_ctrl_cfg_check(cfg, why, 1) == 0u, "harness configuration refused: %s %s",
+              why[0].field, why[0].reason);
 }
 
 /* ---- invariants --------------------------------------------------------- */
@@ -146,53 +135,15 @@ static bool ours(const fw_ctrl_cfg_t *cfg, uint32_t id)
     return (id & FW_NODE_MASK) == (cfg->node_id & FW_NODE_MASK);
 }
 
-static uint8_t rx_length(uint32_t base, bool *known)
-{
-    *known = true;
-    switch (base) {
-    case ARM_ESTOP_FRAME_ID: return ARM_ESTOP_LENGTH;
-    case ARM_ENCODER_FEEDBACK_FRAME_ID: return ARM_ENCODER_FEEDBACK_LENGTH;
-    case ARM_JOINT_TARGET_FRAME_ID: return ARM_JOINT_TARGET_LENGTH;
-    case ARM_CART_GOAL_FRAME_ID: return ARM_CART_GOAL_LENGTH;
-    case ARM_COMMAND_FRAME_ID: return ARM_COMMAND_LENGTH;
-    case ARM_PARAM_SET_FRAME_ID: return ARM_PARAM_SET_LENGTH;
-    case ARM_PARAM_GET_FRAME_ID: return ARM_PARAM_GET_LENGTH;
-    default: *known = false; return 0;
-    }
-}
-
-static bool tx_length(uint32_t base, uint8_t *len)
-{
-    switch (base) {
-    case ARM_TORQUE_SETPOINT_FRAME_ID: *len = ARM_TORQUE_SETPOINT_LENGTH; return true;
-    case ARM_GOAL_STATUS_FRAME_ID: *len = ARM_GOAL_STATUS_LENGTH; return true;
-    case ARM_PARAM_ACK_FRAME_ID: *len = ARM_PARAM_ACK_LENGTH; return true;
-    case ARM_SETPOINT_TRACE_FRAME_ID: *len = ARM_SETPOINT_TRACE_LENGTH; return true;
-    case ARM_COMMAND_ACK_FRAME_ID: *len = ARM_COMMAND_ACK_LENGTH; return true;
-    case ARM_FW_STATUS_FRAME_ID: *len = ARM_FW_STATUS_LENGTH; return true;
-#ifdef ARM_FW_COUNTERS_FRAME_ID
-    case ARM_FW_COUNTERS_FRAME_ID: *len = ARM_FW_COUNTERS_LENGTH; return true;
-#endif
-    default: return false;
-    }
-}
-
 /* f is a frame the handler hands to a handler (ours or e-stop broadcast,
  * classic standard data frame, right length); *base gets its base id. */
 static bool accepted_frame(const fw_ctrl_cfg_t *cfg, const fw_can_frame_t *f, uint32_t *base)
 {
     *base = f->id & ~FW_NODE_MASK;
     const bool bcast = *base == ARM_ESTOP_FRAME_ID && (f->id & FW_NODE_MASK) == 0u;
-    bool known;
-    const uint8_t want = rx_length(*base, &known);
-    return (ours(cfg, f->id) || bcast) && known && f->flags == 0u && f->len == want;
-}
-
-/* The wire value of a torque limit (0.1 N*m), as ctrl.c rounds it. */
-static int32_t effort_wire(int32_t nm_q16)
-{
-    const int64_t v = ((int64_t)nm_q16 * 10 + 32768) / 65536;
-    return (int32_t)(v > 32767 ? 32767 : v);
+    uint8_t want;
+    return (ours(cfg, f->id) || bcast) && rig_rx_length(*base, &want) && f->flags == 0u &&
+           f->len == want;
 }
 
 static void check_params(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *c)
@@ -200,24 +151,24 @@ static void check_params(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *c)
     const fw_ctrl_params_t *p = &c->prm;
     for (int j = 0; j < 3; j++) {
         const fw_pid_cfg_t *pid = &p->pid[j];
-        FZ_CHECK(pid->effort_nm_q16 > 0 && pid->effort_nm_q16 <= cfg->effort_max_nm_q16[j],
-                 "joint %d effort %d, ceiling %d", j, pid->effort_nm_q16,
-                 cfg->effort_max_nm_q16[j]);
-        FZ_CHECK(pid->i_clamp_nm_q16 >= 0 && pid->i_clamp_nm_q16 <= pid->effort_nm_q16,
-                 "joint %d i_clamp %d effort %d", j, pid->i_clamp_nm_q16, pid->effort_nm_q16);
-        FZ_CHECK(pid->p_q16 >= 0 && pid->p_q16 <= FW_GAIN_MAX_Q16 && pid->i_q16 >= 0 &&
-                 pid->i_q16 <= FW_GAIN_MAX_Q16 && pid->d_q16 >= 0 &&
-                 pid->d_q16 <= FW_GAIN_MAX_Q16, "joint %d gains %d %d %d", j, pid->p_q16,
-                 pid->i_q16, pid->d_q16);
-        FZ_CHECK(pid->d_alpha_q16 > 0 && pid->d_alpha_q16 <= 65536, "joint %d alpha %d", j,
-                 pid->d_alpha_q16);
-        FZ_CHECK(p->d_filter_hz[j] <= cfg->rate_hz / 2u, "joint %d filter %u Hz", j,
-                 p->d_filter_hz[j]);
+        RIG_CHECK(pid->effort_nm_q16 > 0 && pid->effort_nm_q16 <= cfg->effort_max_nm_q16[j],
+                  "joint %d effort %d, ceiling %d", j, pid->effort_nm_q16,
+                  cfg->effort_max_nm_q16[j]);
+        RIG_CHECK(pid->i_clamp_nm_q16 >= 0 && pid->i_clamp_nm_q16 <= pid->effort_nm_q16,
+                  "joint %d i_clamp %d effort %d", j, pid->i_clamp_nm_q16, pid->effort_nm_q16);
+        RIG_CHECK(pid->p_q16 >= 0 && pid->p_q16 <= FW_GAIN_MAX_Q16 && pid->i_q16 >= 0 &&
+                  pid->i_q16 <= FW_GAIN_MAX_Q16 && pid->d_q16 >= 0 &&
+                  pid->d_q16 <= FW_GAIN_MAX_Q16, "joint %d gains %d %d %d", j, pid->p_q16,
+                  pid->i_q16, pid->d_q16);
+        RIG_CHECK(pid->d_alpha_q16 > 0 && pid->d_alpha_q16 <= 65536, "joint %d alpha %d", j,
+                  pid->d_alpha_q16);
+        RIG_CHECK(p->d_filter_hz[j] <= cfg->rate_hz / 2u, "joint %d filter %u Hz", j,
+                  p->d_filter_hz[j]);
     }
-    FZ_CHECK(p->grav.m_ee_kg_q16 >= 0 && p->grav.m_ee_kg_q16 <= (200 << 16), "payload %d",
-             p->grav.m_ee_kg_q16);
-    FZ_CHECK(p->max_speed_rad_s_q16 > 0 && p->max_speed_rad_s_q16 <= (20 << 16), "speed %d",
-             p->max_speed_rad_s_q16);
+    RIG_CHECK(p->grav.m_ee_kg_q16 >= 0 && p->grav.m_ee_kg_q16 <= (200 << 16), "payload %d",
+              p->grav.m_ee_kg_q16);
+    RIG_CHECK(p->max_speed_rad_s_q16 > 0 && p->max_speed_rad_s_q16 <= (20 << 16), "speed %d",
+              p->max_speed_rad_s_q16);
 }
 
 /* The state machine's edges (fw/ctrl.h) and what may cause each. f: the
@@ -230,64 +181,63 @@ static void check_transition(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const
     }
     const fw_state_t from = b->state, to = c->state;
     if (to == FW_STATE_FAULT) { /* a watchdog or limit: a tick or a frame, from ENABLED */
-        FZ_CHECK(from == FW_STATE_ENABLED && c->fault != FW_FAULT_NONE,
-                 "FAULT entered from %d with fault %d", from, c->fault);
+        RIG_CHECK(from == FW_STATE_ENABLED && c->fault != FW_FAULT_NONE,
+                  "FAULT entered from %d with fault %d", from, c->fault);
         uint32_t b_id;
-        FZ_CHECK(f == NULL || accepted_frame(cfg, f, &b_id),
-                 "FAULT entered by a frame the handler must drop: id 0x%x", f->id);
+        RIG_CHECK(f == NULL || accepted_frame(cfg, f, &b_id),
+                  "FAULT entered by a frame the handler must drop: id 0x%x", f->id);
         return;
     }
-    FZ_CHECK(f != NULL, "tick moved %d -> %d", from, to);
+    RIG_CHECK(f != NULL, "tick moved %d -> %d", from, to);
     uint32_t base;
-    FZ_CHECK(accepted_frame(cfg, f, &base),
-             "state %d -> %d by a frame the handler must drop: id 0x%x flags %u len %u", from,
-             to, f->id, f->flags, f->len);
+    RIG_CHECK(accepted_frame(cfg, f, &base),
+              "state %d -> %d by a frame the handler must drop: id 0x%x flags %u len %u", from,
+              to, f->id, f->flags, f->len);
     switch (to) {
     case FW_STATE_ESTOP:
-        FZ_CHECK(base == ARM_ESTOP_FRAME_ID && (f->data[0] & 1u) == 1u,
-                 "ESTOP entered by id 0x%x data0 %u", f->id, f->data[0]);
+        RIG_CHECK(base == ARM_ESTOP_FRAME_ID && (f->data[0] & 1u) == 1u,
+                  "ESTOP entered by id 0x%x data0 %u", f->id, f->data[0]);
         break;
     case FW_STATE_IDLE:
-        FZ_CHECK((from == FW_STATE_BOOT && base == ARM_ENCODER_FEEDBACK_FRAME_ID) ||
-                 (from == FW_STATE_ENABLED && base == ARM_COMMAND_FRAME_ID &&
-                  f->data[0] == FW_CMD_DISABLE) ||
-                 ((from == FW_STATE_FAULT || from == FW_STATE_ESTOP) &&
-                  base == ARM_COMMAND_FRAME_ID && f->data[0] == FW_CMD_CLEAR_FAULT),
-                 "IDLE entered from %d by id 0x%x data0 %u", from, f->id, f->data[0]);
+        RIG_CHECK((from == FW_STATE_BOOT && base == ARM_ENCODER_FEEDBACK_FRAME_ID) ||
+                  (from == FW_STATE_ENABLED && base == ARM_COMMAND_FRAME_ID &&
+                   f->data[0] == FW_CMD_DISABLE) ||
+                  ((from == FW_STATE_FAULT || from == FW_STATE_ESTOP) &&
+                   base == ARM_COMMAND_FRAME_ID && f->data[0] == FW_CMD_CLEAR_FAULT),
+                  "IDLE entered from %d by id 0x%x data0 %u", from, f->id, f->data[0]);
         break;
     case FW_STATE_ENABLED:
-        FZ_CHECK(from == FW_STATE_IDLE && base == ARM_COMMAND_FRAME_ID &&
-                 f->data[0] == FW_CMD_ENABLE, "ENABLED entered from %d by id 0x%x data0 %u",
-                 from, f->id, f->data[0]);
+        RIG_CHECK(from == FW_STATE_IDLE && base == ARM_COMMAND_FRAME_ID &&
+                  f->data[0] == FW_CMD_ENABLE, "ENABLED entered from %d by id 0x%x data0 %u",
+                  from, f->id, f->data[0]);
         break;
     case FW_STATE_BOOT: /* CLEAR_FAULT of an e-stop that came before any encoder frame */
-        FZ_CHECK(from == FW_STATE_ESTOP && !c->have_encoder && base == ARM_COMMAND_FRAME_ID &&
-                 f->data[0] == FW_CMD_CLEAR_FAULT, "BOOT entered from %d by id 0x%x", from,
-                 f->id);
+        RIG_CHECK(from == FW_STATE_ESTOP && !c->have_encoder && base == ARM_COMMAND_FRAME_ID &&
+                  f->data[0] == FW_CMD_CLEAR_FAULT, "BOOT entered from %d by id 0x%x", from,
+                  f->id);
         break;
     default:
-        FZ_CHECK(false, "state %d -> %d by a frame (id 0x%x)", from, to, f->id);
+        RIG_CHECK(false, "state %d -> %d by a frame (id 0x%x)", from, to, f->id);
     }
 }
 
 static void check_outbox(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t *c,
                          const fw_outbox_t *out, unsigned *torque_frames)
 {
-    FZ_CHECK(out->count <= FW_OUTBOX_MAX, "outbox count %u", out->count);
+    RIG_CHECK(out->count <= FW_OUTBOX_MAX, "outbox count %u", out->count);
     *torque_frames = 0;
     for (unsigned k = 0; k < out->count; k++) {
         const fw_can_frame_t *o = &out->frame[k];
         const uint32_t base = o->id & ~FW_NODE_MASK;
         uint8_t want;
-        FZ_CHECK(ours(cfg, o->id) && tx_length(base, &want) && o->len == want &&
-                 o->flags == 0u, "emitted frame %u: id 0x%x len %u flags %u", k, o->id, o->len,
-                 o->flags);
+        RIG_CHECK(ours(cfg, o->id) && rig_tx_length(base, &want) && o->len == want &&
+                  o->flags == 0u, "emitted frame %u: id 0x%x len %u flags %u", k, o->id, o->len,
+                  o->flags);
         if (base != ARM_TORQUE_SETPOINT_FRAME_ID) {
             continue;
         }
         (*torque_frames)++;
-        struct arm_torque_setpoint_t t;
-        FZ_CHECK(arm_torque_setpoint_unpack(&t, o->data, o->len) == 0, "unpack");
+        const struct arm_torque_setpoint_t t = rig_torque(o);
         const int32_t tau[3] = {t.tq_tau0, t.tq_tau1, t.tq_tau2};
         for (int j = 0; j < 3; j++) {
             /* the effort limit in force when the frame was computed: now, or
@@ -295,20 +245,21 @@ static void check_outbox(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_
              * never merely the boot ceiling */
             const int32_t active = b->prm.pid[j].effort_nm_q16 > c->prm.pid[j].effort_nm_q16
                                        ? b->prm.pid[j].effort_nm_q16 : c->prm.pid[j].effort_nm_q16;
-            const int32_t lim = effort_wire(active);
-            FZ_CHECK(lim <= effort_wire(cfg->effort_max_nm_q16[j]), "active limit above the ceiling");
-            FZ_CHECK(tau[j] >= -lim && tau[j] <= lim, "torque %d of joint %d beyond its active "
-                     "effort limit %d", tau[j], j, lim);
+            const int32_t lim = rig_effort_wire(active);
+            RIG_CHECK(lim <= rig_effort_wire(cfg->effort_max_nm_q16[j]),
+                      "active limit %d above the ceiling", lim);
+            RIG_CHECK(tau[j] >= -lim && tau[j] <= lim, "torque %d of joint %d beyond its active "
+                      "effort limit %d", tau[j], j, lim);
         }
-        FZ_CHECK(t.tq_brake == 1u || c->state == FW_STATE_ENABLED,
-                 "brake released in state %d", c->state);
-        FZ_CHECK(c->state == FW_STATE_ENABLED ||
-                 (t.tq_brake == 1u && tau[0] == 0 && tau[1] == 0 && tau[2] == 0),
-                 "state %d (outside ENABLED) but TORQUE_SETPOINT tick %u brake %u "
-                 "tau %d %d %d (0.1 N*m)", c->state, t.tq_tick, t.tq_brake, tau[0], tau[1],
-                 tau[2]);
-        FZ_CHECK(t.tq_tick == c->enc_tick, "torque tick %u, encoder tick %u", t.tq_tick,
-                 c->enc_tick);
+        RIG_CHECK(t.tq_brake == 1u || c->state == FW_STATE_ENABLED,
+                  "brake released in state %d", c->state);
+        RIG_CHECK(c->state == FW_STATE_ENABLED ||
+                  (t.tq_brake == 1u && tau[0] == 0 && tau[1] == 0 && tau[2] == 0),
+                  "state %d (outside ENABLED) but TORQUE_SETPOINT tick %u brake %u "
+                  "tau %d %d %d (0.1 N*m)", c->state, t.tq_tick, t.tq_brake, tau[0], tau[1],
+                  tau[2]);
+        RIG_CHECK(t.tq_tick == c->enc_tick, "torque tick %u, encoder tick %u", t.tq_tick,
+                  c->enc_tick);
     }
 }
 
@@ -322,37 +273,38 @@ static bool same_control(const fw_ctrl_t *a, const fw_ctrl_t *b)
 static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t *c,
                   const fw_outbox_t *out, const fw_can_frame_t *f)
 {
-    FZ_CHECK(c->state >= FW_STATE_BOOT && c->state <= FW_STATE_ESTOP, "state %d", c->state);
-    FZ_CHECK((unsigned)c->fault <= 255u, "fault %d", c->fault);  /* FS_FAULT is 8 bits */
-    FZ_CHECK(c->state != FW_STATE_FAULT || c->fault != FW_FAULT_NONE, "FAULT without a fault");
-    FZ_CHECK(c->fault == FW_FAULT_NONE || c->state == FW_STATE_FAULT ||
-             c->state == FW_STATE_ESTOP, "fault %d in state %d", c->fault, c->state);
+    RIG_CHECK(c->state >= FW_STATE_BOOT && c->state <= FW_STATE_ESTOP, "state %d", c->state);
+    RIG_CHECK((unsigned)c->fault <= 255u, "fault %d", c->fault);  /* FS_FAULT is 8 bits */
+    RIG_CHECK(c->state != FW_STATE_FAULT || c->fault != FW_FAULT_NONE, "FAULT without a fault");
+    RIG_CHECK(c->fault == FW_FAULT_NONE || c->state == FW_STATE_FAULT ||
+              c->state == FW_STATE_ESTOP, "fault %d in state %d", c->fault, c->state);
     check_transition(cfg, b, c, f);
     /* BOOT only before the first encoder frame; IDLE and ENABLED only after
      * it (an e-stop may come at any time, so ESTOP may lack feedback) */
-    FZ_CHECK(c->state != FW_STATE_BOOT || !c->have_encoder, "BOOT with an encoder reading");
-    FZ_CHECK(c->have_encoder || c->state == FW_STATE_BOOT || c->state == FW_STATE_ESTOP,
-             "state %d without any encoder frame", c->state);
-    FZ_CHECK(!c->goal_active || c->state == FW_STATE_ENABLED, "goal active in state %d",
-             c->state);
-    FZ_CHECK(c->line == false || c->state == FW_STATE_ENABLED || b->line == c->line,
-             "line move started outside ENABLED");
+    RIG_CHECK(c->state != FW_STATE_BOOT || !c->have_encoder, "BOOT with an encoder reading");
+    RIG_CHECK(c->have_encoder || c->state == FW_STATE_BOOT || c->state == FW_STATE_ESTOP,
+              "state %d without any encoder frame", c->state);
+    RIG_CHECK(!c->goal_active || c->state == FW_STATE_ENABLED, "goal active in state %d",
+              c->state);
+    RIG_CHECK(c->line == false || c->state == FW_STATE_ENABLED || b->line == c->line,
+              "line move started outside ENABLED");
 
     /* counters */
-    FZ_CHECK(c->cnt.frames_rx == b->cnt.frames_rx + (f != NULL ? 1u : 0u),
-             "frames_rx %u -> %u", b->cnt.frames_rx, c->cnt.frames_rx);
-    FZ_CHECK(c->cnt.frames_rejected >= b->cnt.frames_rejected &&
-             c->cnt.frames_rejected - b->cnt.frames_rejected <= (f != NULL ? 1u : 0u),
-             "frames_rejected %u -> %u", b->cnt.frames_rejected, c->cnt.frames_rejected);
-    FZ_CHECK(c->cnt.frames_rejected == c->cnt.bad_length + c->cnt.unknown_id + c->cnt.bad_format +
-                 c->cnt.bad_value + c->cnt.wrong_state + c->cnt.bad_sequence,
-             "frames_rejected %u is not the sum of its causes", c->cnt.frames_rejected);
-    FZ_CHECK(c->cnt.encoder_lost >= b->cnt.encoder_lost, "encoder_lost decreased");
-    FZ_CHECK(c->cnt.deadline_misses == b->cnt.deadline_misses &&
-             c->cnt.send_errors == b->cnt.send_errors, "the port's counters changed by a frame");
-    FZ_CHECK(c->cnt.outbox_overflow == 0u, "outbox overflowed (%u frames dropped)",
-             c->cnt.outbox_overflow);
-    FZ_CHECK(c->steps >= b->steps && c->ticks >= b->ticks, "steps/ticks decreased");
+    RIG_CHECK(c->cnt.frames_rx == b->cnt.frames_rx + (f != NULL ? 1u : 0u),
+              "frames_rx %u -> %u", b->cnt.frames_rx, c->cnt.frames_rx);
+    RIG_CHECK(c->cnt.frames_rejected >= b->cnt.frames_rejected &&
+              c->cnt.frames_rejected - b->cnt.frames_rejected <= (f != NULL ? 1u : 0u),
+              "frames_rejected %u -> %u", b->cnt.frames_rejected, c->cnt.frames_rejected);
+    RIG_CHECK(c->cnt.frames_rejected == c->cnt.bad_length + c->cnt.unknown_id +
+                  c->cnt.bad_format + c->cnt.bad_value + c->cnt.wrong_state +
+                  c->cnt.bad_sequence,
+              "frames_rejected %u is not the sum of its causes", c->cnt.frames_rejected);
+    RIG_CHECK(c->cnt.encoder_lost >= b->cnt.encoder_lost, "encoder_lost decreased");
+    RIG_CHECK(c->cnt.deadline_misses == b->cnt.deadline_misses &&
+              c->cnt.send_errors == b->cnt.send_errors, "the port's counters changed by a frame");
+    RIG_CHECK(c->cnt.outbox_overflow == 0u, "outbox overflowed (%u frames dropped)",
+              c->cnt.outbox_overflow);
+    RIG_CHECK(c->steps >= b->steps && c->ticks >= b->ticks, "steps/ticks decreased");
 
     unsigned torque_frames;
     check_outbox(cfg, b, c, out, &torque_frames);
@@ -364,98 +316,81 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
         const bool is_encoder = accepted && base == ARM_ENCODER_FEEDBACK_FRAME_ID;
         /* lockstep answers an encoder frame with one torque frame (or none,
          * if it refuses the frame as stale); nothing else sends torque */
-        FZ_CHECK(torque_frames <= (cfg->lockstep && is_encoder ? 1u : 0u),
-                 "%u torque frames for id 0x%x (lockstep %d)", torque_frames, f->id,
-                 cfg->lockstep);
+        RIG_CHECK(torque_frames <= (cfg->lockstep && is_encoder ? 1u : 0u),
+                  "%u torque frames for id 0x%x (lockstep %d)", torque_frames, f->id,
+                  cfg->lockstep);
         const bool bcast = (f->id & ~FW_NODE_MASK) == ARM_ESTOP_FRAME_ID &&
                            (f->id & FW_NODE_MASK) == 0u;
         if (!ours(cfg, f->id) && !bcast) {
             /* another arm's frame: nothing but frames_rx may change */
             fw_ctrl_t expect = *b;
             expect.cnt.frames_rx = c->cnt.frames_rx;
-            FZ_CHECK(memcmp(&expect, c, sizeof expect) == 0 && out->count == 0u,
-                     "frame for another node (id 0x%x) changed the controller", f->id);
+            RIG_CHECK(memcmp(&expect, c, sizeof expect) == 0 && out->count == 0u,
+                      "frame for another node (id 0x%x) changed the controller", f->id);
         }
         /* a rejected frame is never applied; a run of them may trip a
          * watchdog (FAULT), which enter() handles like any fault */
         if (c->cnt.frames_rejected != b->cnt.frames_rejected && c->state != FW_STATE_FAULT) {
-            FZ_CHECK(c->state == b->state && same_control(b, c) &&
-                     c->goal_active == b->goal_active && c->goal_id == b->goal_id &&
-                     memcmp(&c->prm, &b->prm, sizeof c->prm) == 0,
-                     "rejected frame id 0x%x changed the control state", f->id);
+            RIG_CHECK(c->state == b->state && same_control(b, c) &&
+                      c->goal_active == b->goal_active && c->goal_id == b->goal_id &&
+                      memcmp(&c->prm, &b->prm, sizeof c->prm) == 0,
+                      "rejected frame id 0x%x changed the control state", f->id);
         }
         if (!accepted) {
-            FZ_CHECK(c->state == b->state && same_control(b, c) && out->count == 0u &&
-                     memcmp(&c->prm, &b->prm, sizeof c->prm) == 0 &&
-                     c->have_encoder == b->have_encoder,
-                     "dropped frame id 0x%x flags %u len %u had an effect", f->id, f->flags,
-                     f->len);
+            RIG_CHECK(c->state == b->state && same_control(b, c) && out->count == 0u &&
+                      memcmp(&c->prm, &b->prm, sizeof c->prm) == 0 &&
+                      c->have_encoder == b->have_encoder,
+                      "dropped frame id 0x%x flags %u len %u had an effect", f->id, f->flags,
+                      f->len);
         }
     } else {
-        FZ_CHECK(torque_frames == (!cfg->lockstep && c->have_encoder ? 1u : 0u),
-                 "%u torque frames for a tick", torque_frames);
-        FZ_CHECK(c->ticks == b->ticks + 1u, "ticks %u -> %u", b->ticks, c->ticks);
+        RIG_CHECK(torque_frames == (!cfg->lockstep && c->have_encoder ? 1u : 0u),
+                  "%u torque frames for a tick", torque_frames);
+        RIG_CHECK(c->ticks == b->ticks + 1u, "ticks %u -> %u", b->ticks, c->ticks);
     }
     /* outside ENABLED the set point, trajectory and PID states stay put
      * (the first encoder frame sets the set point to the measured joints) */
     if (b->state != FW_STATE_ENABLED && c->state != FW_STATE_ENABLED && b->have_encoder) {
-        FZ_CHECK(same_control(b, c), "set point/trajectory/PID changed in state %d -> %d",
-                 b->state, c->state);
+        RIG_CHECK(same_control(b, c), "set point/trajectory/PID changed in state %d -> %d",
+                  b->state, c->state);
     }
 }
 
 /* ---- driver ------------------------------------------------------------- */
 
 typedef struct {
-    fw_ctrl_cfg_t cfg;
-    fw_ctrl_t c;
+    rig_t rig;
     uint32_t ticks_left;
 } run_t;
 
 static void feed(run_t *r, const fw_can_frame_t *f)
 {
-    fw_outbox_t out;
-    memset(&out, 0, sizeof out);
-    const fw_ctrl_t before = r->c;
-    fw_ctrl_on_frame(&r->cfg, &r->c, f, &out);
-    check(&r->cfg, &before, &r->c, &out, f);
+    const fw_ctrl_t before = r->rig.c;
+    rig_feed(&r->rig, f);
+    check(&r->rig.cfg, &before, &r->rig.c, &r->rig.out, f);
 }
 
 static void tick(run_t *r, uint32_t n)
 {
     for (uint32_t k = 0; k < n && r->ticks_left > 0u; k++, r->ticks_left--) {
-        fw_outbox_t out;
-        memset(&out, 0, sizeof out);
-        const fw_ctrl_t before = r->c;
-        fw_ctrl_tick(&r->cfg, &r->c, &out);
-        check(&r->cfg, &before, &r->c, &out, NULL);
+        const fw_ctrl_t before = r->rig.c;
+        rig_tick(&r->rig, 1);
+        check(&r->rig.cfg, &before, &r->rig.c, &r->rig.out, NULL);
     }
-}
-
-static int32_t q28_to_wire(int32_t q28)
-{
-    const int64_t v = ((int64_t)q28 + 2048) / 4096;
-    return (int32_t)(v < -262144 ? -262144 : (v > 262143 ? 262143 : v));
 }
 
 /* An encoder frame; follow: the joints are where the set point is (plus
  * a small input-chosen offset), else taken from the input. */
 static void encoder(run_t *r, input_t *in, bool follow, uint8_t tick_step)
 {
-    struct arm_encoder_feedback_t m;
-    m.enc_tick = (uint8_t)((r->c.enc_tick + tick_step) & 127u);
+    const rig_t *g = &r->rig;
     int32_t q[3];
     for (int j = 0; j < 3; j++) {
-        q[j] = follow ? q28_to_wire(r->c.q_sp_rad_q28[j]) + (int8_t)take8(in)
+        q[j] = follow ? rig_wire_q16(g->c.q_sp_rad_q28[j]) + (int8_t)take8(in)
                       : (int32_t)(take_le(in, 3) << 13) >> 13;  /* 19-bit signed */
     }
-    m.enc_q0 = q[0];
-    m.enc_q1 = q[1];
-    m.enc_q2 = q[2];
-    fw_can_frame_t f;
-    memset(&f, 0, sizeof f);
-    f.id = ARM_ENCODER_FEEDBACK_FRAME_ID | (r->cfg.node_id & FW_NODE_MASK);
-    f.len = (uint8_t)arm_encoder_feedback_pack(f.data, &m, sizeof f.data);
+    const fw_can_frame_t f = rig_encoder_frame(g, rig_enc_tick(g->c.enc_tick + tick_step), q[0],
+                                               q[1], q[2]);
     feed(r, &f);
 }
 
@@ -484,12 +419,10 @@ static void run_op(run_t *r, input_t *in)
     }
     case 2:
     case 3: { /* a well-formed frame of one kind, to our node (or e-stop broadcast) */
-        bool known;
         const uint32_t base = rx_bases[op & 7u];
         f.id = base | ((op & 8u) != 0u && base == ARM_ESTOP_FRAME_ID
-                       ? 0u : (r->cfg.node_id & FW_NODE_MASK));
-        f.len = rx_length(base, &known);
-        if (!known) {
+                       ? 0u : (r->rig.cfg.node_id & FW_NODE_MASK));
+        if (!rig_rx_length(base, &f.len)) {
             f.len = 8;
         }
         for (unsigned k = 0; k < f.len; k++) {
@@ -501,27 +434,17 @@ static void run_op(run_t *r, input_t *in)
     case 4: /* encoder: next tick, same tick (a resend) or a gap */
         encoder(r, in, (op & 16u) != 0u, (uint8_t)(op & 7u));
         break;
-    case 5: { /* a command (or e-stop) with the right encoding */
-        f.id = (r->cfg.node_id & FW_NODE_MASK);
-        if ((op & 3u) == 0u) {
-            f.id |= ARM_ESTOP_FRAME_ID;
-            f.len = ARM_ESTOP_LENGTH;
-            f.data[0] = 1;
-        } else {
-            f.id |= ARM_COMMAND_FRAME_ID;
-            f.len = ARM_COMMAND_LENGTH;
-            f.data[0] = (uint8_t)(op & 3u);
-            f.data[1] = take8(in);
-        }
+    case 5: /* a command (or e-stop) with the right encoding */
+        f = (op & 3u) == 0u ? rig_estop_frame(&r->rig, 1)
+                            : rig_command_frame(&r->rig, (uint8_t)(op & 3u), take8(in));
         feed(r, &f);
         break;
-    }
     case 6: /* a burst of ticks */
         tick(r, (uint32_t)(op & 31u) + 1u);
         break;
     default: /* a long run: steps a move to its end, with a following plant */
         for (uint32_t k = 0; k < (uint32_t)(op & 31u) * 16u + 1u && r->ticks_left > 0u; k++) {
-            if (r->cfg.lockstep) {
+            if (r->rig.cfg.lockstep) {
                 r->ticks_left--;
                 input_t none = {NULL, 0};
                 encoder(r, &none, true, 1);
@@ -557,10 +480,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     input_t in = {data, size};
     static run_t r; /* large; static keeps it off the fuzzer's stack */
     const uint8_t b0 = take8(&in), b1 = take8(&in);
-    make_cfg(&r.cfg, b0, b1);
-    fw_ctrl_init(&r.cfg, &r.c);
+    fw_ctrl_cfg_t cfg;
+    make_cfg(&cfg, b0, b1);
+    rig_start(&r.rig, &cfg);
     r.ticks_left = MAX_TICKS_PER_INPUT;
-    check_params(&r.cfg, &r.c);
+    check_params(&r.rig.cfg, &r.rig.c);
     while (in.n > 0u) {
         run_op(&r, &in);
     }

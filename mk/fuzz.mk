@@ -20,25 +20,21 @@ FUZZ_BINS    := $(FUZZ_HARNESSES:%=$(FUZZ_DIR)/fuzz_%)
 FUZZ_OPTS    ?= -timeout=10 -rss_limit_mb=2048 -print_final_stats=1
 FUZZ_MAXLEN_ctrl := 4096
 FUZZ_MAXLEN_pycan_msgpack := 512
-FUZZ_HARNESS_FLAGS := $(FUZZ_FLAGS) -fsanitize=fuzzer-no-link $(WARN) $(DEPFLAGS)
+FUZZ_HARNESS_FLAGS := $(FUZZ_FLAGS) -fsanitize=fuzzer-no-link
 
 .PHONY: fuzz fuzz-build fuzz-corpus
 fuzz-build: $(FUZZ_BINS)
 
-$(FUZZ_DIR)/fuzz_ctrl.o: fuzz/fuzz_ctrl.c | $(GEN_HDRS)
-	@mkdir -p $(@D)
-	$(FUZZ_CC) $(FUZZ_HARNESS_FLAGS) $(CORE_INC) -c $< -o $@
-$(FUZZ_DIR)/fuzz_pycan_msgpack.o: fuzz/fuzz_pycan_msgpack.c
-	@mkdir -p $(@D)
-	$(FUZZ_CC) $(FUZZ_HARNESS_FLAGS) $(PORT_INC) -c $< -o $@
-$(FUZZ_DIR)/port/pycan_msgpack.o: $(PORT_DIR)/pycan_msgpack.c
-	@mkdir -p $(@D)
-	$(FUZZ_CC) $(FUZZ_HARNESS_FLAGS) $(PORT_INC) -c $< -o $@
--include $(wildcard $(FUZZ_DIR)/*.d $(FUZZ_DIR)/port/*.d)
+# The harnesses (fuzz/*.c), the port's codec and the test rig (mk/test.mk's
+# c_objects and rig_objs), all with the harness flags; fuzz_ctrl links the
+# rig and the core's fuzz variant, fuzz_pycan_msgpack the codec and RIG_CHECK.
+$(eval $(call c_objects,$(FUZZ_DIR),fuzz,$(FUZZ_CC),$(FUZZ_HARNESS_FLAGS) $(RIG_INC) -I$(PORT_DIR)))
+$(eval $(call c_objects,$(FUZZ_DIR)/port,$(PORT_DIR),$(FUZZ_CC),$(FUZZ_HARNESS_FLAGS) $(PORT_INC)))
+$(eval $(call c_objects,$(FUZZ_DIR)/rig,tests/rig,$(FUZZ_CC),$(FUZZ_HARNESS_FLAGS) $(RIG_INC)))
 
-$(FUZZ_DIR)/fuzz_ctrl: $(FUZZ_DIR)/fuzz_ctrl.o $(fuzz_LIB)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -fsanitize=fuzzer -o $@ $^
-$(FUZZ_DIR)/fuzz_pycan_msgpack: $(FUZZ_DIR)/fuzz_pycan_msgpack.o $(FUZZ_DIR)/port/pycan_msgpack.o
+$(FUZZ_DIR)/fuzz_ctrl: $(call rig_objs,$(FUZZ_DIR)) $(fuzz_LIB)
+$(FUZZ_DIR)/fuzz_pycan_msgpack: $(FUZZ_DIR)/port/pycan_msgpack.o $(FUZZ_DIR)/rig/check.o
+$(FUZZ_BINS): $(FUZZ_DIR)/fuzz_%: $(FUZZ_DIR)/fuzz_%.o
 	$(FUZZ_CC) $(FUZZ_FLAGS) -fsanitize=fuzzer -o $@ $^
 
 # Each harness starts from the checked-in seeds (read only) and a working
@@ -52,7 +48,7 @@ fuzz: $(FUZZ_BINS)
 	    $(FUZZ_DIR)/fuzz_$$h $(FUZZ_DIR)/corpus/$$h fuzz/corpus/$$h \
 	        -max_total_time=$(FUZZ_SECONDS) -max_len=$$max $(FUZZ_OPTS) \
 	        -artifact_prefix=$(FUZZ_DIR)/artifacts/$$h- 2>&1 \
-	        | tee $(FUZZ_DIR)/$$h.log | grep -E '^(#[0-9]+[[:space:]]+(INITED|DONE)|stat::|==|SUMMARY|fuzz_|  |.*runtime error|Test unit written)' ; \
+	        | tee $(FUZZ_DIR)/$$h.log | grep -E '^(#[0-9]+[[:space:]]+(INITED|DONE)|stat::|==|SUMMARY|fuzz_|  |#   |.*runtime error|Test unit written)' ; \
 	    test $${PIPESTATUS[0]} -eq 0 || { echo "fuzz: $$h failed, see $(FUZZ_DIR)/$$h.log"; exit 1; }; \
 	done
 fuzz: SHELL := /bin/bash
