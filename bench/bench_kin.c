@@ -11,15 +11,7 @@
 
 #include "fw/fixed.h"
 #include "fw/kin.h"
-
-typedef struct {
-    double l[3];
-    double q_min[3], q_max[3];
-    double z_min;
-} kd_cfg_t;
-
-void kd_fk(const kd_cfg_t *cfg, const double q[3], double p[3]);
-int kd_ik(const kd_cfg_t *cfg, const double p[3], double q0_hint, double q[4][3], int within[4]);
+#include "kin_double.h"
 
 #define NPTS 1024
 #define REPEATS 7

@@ -2,22 +2,15 @@
  * with libm, for the benchmark only (bench/bench_kin.c). Same structure as
  * firmware/core/src/kin.c: FK as the product of the seed's four modified D-H
  * transforms, IK with the four solutions (law of cosines via a = 1 - c,
- * b = 1 + c, atan2 instead of acos), wrapping and the joint-limit check. */
+ * b = 1 + c, atan2 instead of acos), wrapping and the joint-limit check. The
+ * header (bench/kin_double.h) is its interface. */
+#include "kin_double.h"
+
 #include <math.h>
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
-
-/* The model, as fw_kin_cfg_t in doubles (declared again in bench_kin.c). */
-typedef struct {
-    double l[3];
-    double q_min[3], q_max[3];
-    double z_min;
-} kd_cfg_t;
-
-void kd_fk(const kd_cfg_t *cfg, const double q[3], double p[3]);
-int kd_ik(const kd_cfg_t *cfg, const double p[3], double q0_hint, double q[4][3], int within[4]);
 
 static void dh(double d, double theta, double a, double alpha, double T[3][4])
 {

@@ -34,7 +34,7 @@ bench-steps: all
 
 # The C timing driver links the native core; the double-precision build of
 # the same algorithm (bench/kin_double.c) is compiled alongside.
-$(BUILD)/bench_kin: bench/bench_kin.c bench/kin_double.c $(native_LIB)
+$(BUILD)/bench_kin: bench/bench_kin.c bench/kin_double.c bench/kin_double.h $(native_LIB)
 	$(CC) -std=c11 -O2 -D_POSIX_C_SOURCE=199309L -Ifirmware/core/include -o $@ \
 	    bench/bench_kin.c bench/kin_double.c $(native_LIB) -lm
 
