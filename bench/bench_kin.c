@@ -85,7 +85,7 @@ int main(int argc, char **argv)
     });
     BENCH("fixed_ik", {
         fw_kin_solutions_t s;
-        acc += fw_kin_ik(&cfg, pf[k], 0, &s) + s.q_rad_q28[0][1] + s.q_rad_q28[3][2];
+        acc += (int64_t)fw_kin_ik(&cfg, pf[k], 0, &s) + s.q_rad_q28[0][1] + s.q_rad_q28[3][2];
     });
     BENCH("double_ik", {
         double q[4][3];
@@ -94,7 +94,7 @@ int main(int argc, char **argv)
     });
     BENCH("fixed_ik_select", {
         int32_t q[3];
-        acc += fw_kin_ik_select(&cfg, pf[k], FW_KIN_BRANCH_NEAREST, qf[k], q) + q[1];
+        acc += (int64_t)fw_kin_ik_select(&cfg, pf[k], FW_KIN_BRANCH_NEAREST, qf[k], q) + q[1];
     });
     BENCH("fixed_jacobian", {
         int32_t J[3][3];

@@ -32,19 +32,21 @@ bench-lockstep: all $(BENCH_BINS)
 bench-steps: all
 	$(BENCH_NS) $(BIN)/python bench/step_table.py --json $(BUILD)/step_table.json
 
-# The C timing driver links the native core; the double-precision build of
-# the same algorithm (bench/kin_double.c) is compiled alongside.
-$(BUILD)/bench_kin: bench/bench_kin.c bench/kin_double.c bench/kin_double.h $(native_LIB)
-	$(CC) -std=c11 -O2 -D_POSIX_C_SOURCE=199309L -Ifirmware/core/include -o $@ \
-	    bench/bench_kin.c bench/kin_double.c $(native_LIB) -lm
+# The C timing drivers (bench/*.c, and the test rig that bench_tick builds its
+# frames with) by mk/test.mk's c_objects template, on the native core.
+BENCH_FLAGS := -std=c11 -O2 -D_POSIX_C_SOURCE=199309L
+$(eval $(call c_objects,$(BUILD)/bench,bench,$(CC),$(BENCH_FLAGS) $(RIG_INC)))
+$(eval $(call c_objects,$(BUILD)/bench/rig,tests/rig,$(CC),$(BENCH_FLAGS) $(RIG_INC)))
+
+# kinematics: the fixed-point core beside the double-precision build of the
+# same algorithm (bench/kin_double.c); one control step and one goal (bench_tick)
+$(BUILD)/bench_kin: $(BUILD)/bench/bench_kin.o $(BUILD)/bench/kin_double.o $(native_LIB)
+$(BUILD)/bench_tick: $(BUILD)/bench/bench_tick.o $(call rig_objs,$(BUILD)/bench) $(native_LIB)
+$(BUILD)/bench_kin $(BUILD)/bench_tick:
+	$(CC) -o $@ $^ -lm
 
 bench-kin: $(BUILD)/bench_kin $(BUILD)/libfwcore.so $(STAMP)
 	$(BIN)/python bench/bench_kin.py --driver $(BUILD)/bench_kin
-
-# One control step and one goal, timed in C on the native core.
-$(BUILD)/bench_tick: bench/bench_tick.c $(native_LIB)
-	$(CC) -std=c11 -O2 -D_POSIX_C_SOURCE=199309L $(WARN) $(CORE_INC) -o $@ \
-	    bench/bench_tick.c $(native_LIB) -lm
 
 # The firmware's round trip, on the firmware's own link code and generated codec.
 $(BUILD)/rtt_probe: bench/rtt_probe.c $(BENCH_LINK_SRCS) $(BUILD)/native/gen/arm.o \
