@@ -13,9 +13,6 @@
 BENCH_ARGS ?=
 BENCH_NS   := $(NS) run --pidfile $(BUILD)/bench-netns.pid --
 BENCH_BINS := $(BUILD)/bench_kin $(BUILD)/bench_tick $(BUILD)/rtt_probe
-# the CAN link alone (the round-trip probe is a port of its own, without the controller)
-BENCH_LINK_SRCS := $(addprefix $(PORT_DIR)/,can_link.c can_socketcan.c can_udpmc.c \
-                     pycan_msgpack.c netguard.c)
 
 .PHONY: bench bench-ablation bench-steps bench-lockstep bench-bins bench-kin bench-sweep bench-ff
 bench-bins: $(BENCH_BINS)
@@ -48,11 +45,13 @@ $(BUILD)/bench_kin $(BUILD)/bench_tick:
 bench-kin: $(BUILD)/bench_kin $(BUILD)/libfwcore.so $(STAMP)
 	$(BIN)/python bench/bench_kin.py --driver $(BUILD)/bench_kin
 
-# The firmware's round trip, on the firmware's own link code and generated codec.
-$(BUILD)/rtt_probe: bench/rtt_probe.c $(BENCH_LINK_SRCS) $(BUILD)/native/gen/arm.o \
+# The firmware's round trip, on the firmware's own link code (mk/test.mk's
+# LINK_SRCS, the CAN link alone: a port of its own, without the controller)
+# and generated codec.
+$(BUILD)/rtt_probe: bench/rtt_probe.c $(LINK_SRCS) $(BUILD)/native/gen/arm.o \
                     $(wildcard $(PORT_DIR)/*.h)
 	$(CC) -std=c11 -D_GNU_SOURCE $(CFLAGS) $(WARN) $(CORE_INC) -I$(PORT_DIR) -o $@ \
-	    bench/rtt_probe.c $(BENCH_LINK_SRCS) $(BUILD)/native/gen/arm.o
+	    bench/rtt_probe.c $(LINK_SRCS) $(BUILD)/native/gen/arm.o
 
 # armtune makes its own private namespaces: no armhil-ns prefix
 bench-sweep: all

@@ -26,7 +26,8 @@ $(BUILD)/libctrl_testhook.so: fuzz/ctrl_testhook.c $(BUILD)/libfwcore.so
 	$(CC) -std=c11 $(CFLAGS) $(WARN) -fPIC -shared -Ifirmware/core/include -o $@ $< \
 	    -L$(BUILD) -l:libfwcore.so -Wl,-rpath,'$$ORIGIN'
 
-# The CAN link alone (no core, no codec, no main.c).
+# The CAN link alone (no core, no codec, no main.c): the probes here and the
+# round-trip benchmark (mk/bench.mk) link these sources of the port.
 LINK_SRCS := $(addprefix $(PORT_DIR)/,can_link.c can_socketcan.c can_udpmc.c pycan_msgpack.c netguard.c)
 LINK_HDRS := $(addprefix $(PORT_DIR)/,can_link.h pycan_msgpack.h netguard.h) \
              firmware/core/include/fw/can_frame.h
