@@ -6,4 +6,5 @@
 #                    runs the same script)
 .PHONY: floatfree
 floatfree: $(GEN_HDRS)
-	CC="$(CC)" ARM_CC="$(ARM_CC)" CORE_INC="$(CORE_INC)" WARN="$(WARN)" scripts/check_floatfree.sh
+	CC="$(CC)" ARM_CC="$(ARM_CC)" ARM_MCU="$(ARM_MCU)" CORE_INC="$(CORE_INC)" WARN="$(WARN)" \
+	    scripts/check_floatfree.sh

@@ -42,7 +42,9 @@ SAN        := -fsanitize=address,undefined -fno-sanitize-recover=all
 NATIVE_FLAGS := -std=c11 $(CFLAGS) -fPIC $(SECTIONS)
 CSAN_FLAGS   := -std=c11 -O1 -g -fno-omit-frame-pointer $(SAN)
 FUZZ_FLAGS   := -std=c11 -D_GNU_SOURCE -O1 -g -fno-omit-frame-pointer $(SAN)
-ARM_FLAGS    := -mcpu=cortex-m4 -mthumb -mfloat-abi=soft -std=c11 -O2 $(SECTIONS)
+# the Cortex-M4 target, soft float: every Cortex-M build and check uses it
+ARM_MCU := -mcpu=cortex-m4 -mthumb -mfloat-abi=soft
+ARM_FLAGS    := $(ARM_MCU) -std=c11 -O2 $(SECTIONS)
 
 # The native core (not the codec) compiles with -mgeneral-regs-only: floating
 # point in the core is a compile error (and `make floatfree` checks the rest).

@@ -76,6 +76,6 @@ $(BUILD)/csan/test_core_sanitized: $(CSAN_OBJS) $(call rig_objs,$(BUILD)/csan) $
 $(BUILD)/arm/arm_kin_check: tests/core/arm_kin_check.c firmware/core/src/fixed.c \
                             firmware/core/src/kin.c $(wildcard firmware/core/include/fw/*.h)
 	@mkdir -p $(@D)
-	$(ARM_CC) -mcpu=cortex-m4 -mthumb -mfloat-abi=soft -std=c11 -O2 -ffreestanding -nostdlib \
+	$(ARM_CC) $(ARM_MCU) -std=c11 -O2 -ffreestanding -nostdlib \
 	    -static $(WARN) -Ifirmware/core/include -o $@ $< firmware/core/src/fixed.c \
 	    firmware/core/src/kin.c -lgcc

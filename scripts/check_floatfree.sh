@@ -13,14 +13,17 @@
 # is not checked; the core's sources that include its header compile with
 # the same include flags as the host build (CORE_INC).
 #
-# Environment: CC (gcc), ARM_CC (arm-none-eabi-gcc), CORE_INC, WARN,
-# OUT (object directory, default build/floatfree), SRCS (the sources, default
-# firmware/core/src/*.c; the test feeds a bad one as the negative control). Exit 0 clean, 1 found float,
-# 2 a compile failed, 3 arm-none-eabi-gcc missing (after (a) passed).
+# Environment: CC (gcc), ARM_CC (arm-none-eabi-gcc), ARM_MCU (the Cortex-M4
+# flags; default mk/core.mk's ARM_MCU, which `make floatfree` passes), CORE_INC,
+# WARN, OUT (object directory, default build/floatfree), SRCS (the sources,
+# default firmware/core/src/*.c; the test feeds a bad one as the negative
+# control). Exit 0 clean, 1 found float, 2 a compile failed (or no ARM_MCU),
+# 3 arm-none-eabi-gcc missing (after (a) passed).
 set -u
 cd "$(dirname "$0")/.."
 CC=${CC:-gcc}
 ARM_CC=${ARM_CC:-arm-none-eabi-gcc}
+ARM_MCU=${ARM_MCU:-$(sed -n 's/^ARM_MCU[[:space:]]*:=[[:space:]]*//p' mk/core.mk)}
 CORE_INC=${CORE_INC:--Ifirmware/core/include -Ibuild/gen}
 WARN=${WARN:--Wall -Wextra -Werror -pedantic -Wconversion -Wshadow}
 OUT=${OUT:-build/floatfree}
@@ -59,14 +62,15 @@ if ! command -v "$ARM_CC" >/dev/null 2>&1; then
     [ $status -eq 0 ] && exit 3
     exit $status
 fi
+[ -n "$ARM_MCU" ] || { echo "ARM_MCU unset and not found in mk/core.mk"; exit 2; }
 ARM_SIZE=${ARM_SIZE:-$(dirname "$(command -v "$ARM_CC")")/arm-none-eabi-size}
 ARM_NM=${ARM_NM:-$(dirname "$(command -v "$ARM_CC")")/arm-none-eabi-nm}
 objs=""
 for src in $SRCS; do
     obj="$OUT/arm/$(basename "$src" .c).o"
     # shellcheck disable=SC2086
-    $ARM_CC -mcpu=cortex-m4 -mthumb -mfloat-abi=soft -std=c11 -O2 -ffunction-sections \
-        -fdata-sections $WARN $CORE_INC -c "$src" -o "$obj" \
+    $ARM_CC $ARM_MCU -std=c11 -O2 -ffunction-sections -fdata-sections $WARN $CORE_INC \
+        -c "$src" -o "$obj" \
         || { echo "COMPILE FAILED (cortex-m4): $src"; exit 2; }
     bad=$("$ARM_NM" -u "$obj" | awk '{print $NF}' | grep -E -e "$AEABI" -e "$SOFT" -e "$LIBM" || true)
     if [ -n "$bad" ]; then
