@@ -1,5 +1,5 @@
-"""Issue 5 item 5: the libFuzzer harnesses (fuzz/fuzz_ctrl.c,
-fuzz/fuzz_pycan_msgpack.c) replay their checked-in seed corpus (fuzz/corpus/)
+"""The libFuzzer harnesses (fuzz/fuzz_ctrl.c, fuzz/fuzz_pycan_msgpack.c, on
+the test rig tests/rig) replay their checked-in seed corpus (fuzz/corpus/)
 in every `make test`, so a regression in the frame handler or the msgpack
 codec shows up without a fuzzing run; `make fuzz` (CI: 60 s per harness)
 searches beyond the seeds.
