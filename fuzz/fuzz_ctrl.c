@@ -25,14 +25,15 @@
  * by a transition of the header's state machine caused by the frame (or
  * tick) that allows it; every emitted frame is a well-formed frame of ours;
  * torques in every TORQUE_SETPOINT are within the effort limit in force
- * (PARAM_SET's, below the ceiling), and zero with the brake outside ENABLED; the outbox holds <= FW_OUTBOX_MAX
- * frames; counters never decrease; frames_rx counts every frame and
- * frames_rejected at most one per frame, and it is the sum of its causes;
- * another node's frame changes nothing but frames_rx; a rejected frame
- * changes no control state; outside ENABLED the set point, trajectory
- * and PID states stay put; the tunables stay within their documented ranges;
- * the outbox, drained after every call, never overflows (outbox_overflow
- * stays 0: FW_OUTBOX_MAX suffices for the worst call).
+ * (PARAM_SET's, below the ceiling), and zero with the brake outside ENABLED;
+ * the outbox holds <= FW_OUTBOX_MAX frames; counters never decrease;
+ * frames_rx counts every frame and frames_rejected at most one per frame,
+ * and it is the sum of its causes; another node's frame changes nothing but
+ * frames_rx; a rejected frame changes no control state; outside ENABLED the
+ * set point, trajectory and PID states stay put; the tunables stay within
+ * their documented ranges; the outbox, drained after every call, never
+ * overflows (outbox_overflow stays 0: FW_OUTBOX_MAX suffices for the worst
+ * call).
  */
 #include <stdbool.h>
 #include <stddef.h>

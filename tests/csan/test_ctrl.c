@@ -22,14 +22,14 @@ static void ctrl_state_machine(bool lockstep)
     RIG_CHECK(rig_command(&r, FW_CMD_CLEAR_FAULT) == 1);   /* nothing to clear in ENABLED */
     uint8_t t = 1;
     for (int k = 0; k < 20; k++, t = rig_enc_tick(t + 1u)) {
-        rig_encoder(&r, t, RIG_HOME_Q0_Q16, RIG_HOME_Q1_Q16, RIG_HOME_Q2_Q16);
+        rig_encoder(&r, t, RIG_HOME_Q0_RAD_Q16, RIG_HOME_Q1_RAD_Q16, RIG_HOME_Q2_RAD_Q16);
         rig_tick(&r, 1);
         rig_check_torque_frames(&r);
     }
     const fw_can_frame_t estop = rig_estop_frame(&r, 1);
     rig_feed(&r, &estop);
     RIG_CHECK(r.c.state == FW_STATE_ESTOP, "state %d", (int)r.c.state);
-    rig_encoder(&r, t, RIG_HOME_Q0_Q16, RIG_HOME_Q1_Q16, RIG_HOME_Q2_Q16);
+    rig_encoder(&r, t, RIG_HOME_Q0_RAD_Q16, RIG_HOME_Q1_RAD_Q16, RIG_HOME_Q2_RAD_Q16);
     rig_tick(&r, 1);
     rig_check_torque_frames(&r);
     RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 1 && r.c.state == FW_STATE_ESTOP);
@@ -100,8 +100,8 @@ void test_outbox_overflow_counted(void)
     RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 0);
     /* a port that did not drain its outbox: the torque answer (and the
      * trace of this step) do not fit */
-    const fw_can_frame_t f = rig_encoder_frame(&r, 1, RIG_HOME_Q0_Q16, RIG_HOME_Q1_Q16,
-                                               RIG_HOME_Q2_Q16);
+    const fw_can_frame_t f = rig_encoder_frame(&r, 1, RIG_HOME_Q0_RAD_Q16, RIG_HOME_Q1_RAD_Q16,
+                                               RIG_HOME_Q2_RAD_Q16);
     memset(&r.out, 0, sizeof r.out);
     r.out.count = FW_OUTBOX_MAX;
     const uint32_t before = r.c.cnt.outbox_overflow, steps = r.c.steps;

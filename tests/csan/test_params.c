@@ -49,7 +49,7 @@ void test_ctrl_params(void)
         RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 0);
         for (int k = 0; k < 50; k++) {
             rig_encoder(&r, rig_enc_tick(r.c.enc_tick + 1u),
-                        (k & 1) ? RIG_ENC_MAX_Q16 : RIG_ENC_MIN_Q16, 0, k * 5000);
+                        (k & 1) ? RIG_ENC_MAX_RAD_Q16 : RIG_ENC_MIN_RAD_Q16, 0, k * 5000);
             rig_tick(&r, 1);
             rig_check_torque_frames(&r);
         }

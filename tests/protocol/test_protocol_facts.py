@@ -70,7 +70,7 @@ def test_the_c_test_rig_uses_the_wire_scales():
     for j in range(3):
         enc = signal("ENCODER_FEEDBACK", f"ENC_Q{j}")
         assert enc.scale == 2.0 ** -(28 - rig_define("RIG_ENC_SHIFT"))   # from Q28 rad
-        assert (rig_define("RIG_ENC_MIN_Q16"), rig_define("RIG_ENC_MAX_Q16")) == \
+        assert (rig_define("RIG_ENC_MIN_RAD_Q16"), rig_define("RIG_ENC_MAX_RAD_Q16")) == \
             (-(2 ** (enc.length - 1)), 2 ** (enc.length - 1) - 1)
         assert signal("JOINT_TARGET", f"JT_Q{j}").scale == enc.scale
         assert signal("TORQUE_SETPOINT", f"TQ_TAU{j}").scale * rig_define("RIG_TORQUE_PER_NM") == 1

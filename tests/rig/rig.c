@@ -35,7 +35,7 @@ void rig_up(rig_t *r, bool lockstep)
 {
     fw_ctrl_cfg_t cfg;
     rig_cfg_default(&cfg, lockstep, 1);
-    rig_boot(r, &cfg, RIG_HOME_Q0_Q16, RIG_HOME_Q1_Q16, RIG_HOME_Q2_Q16);
+    rig_boot(r, &cfg, RIG_HOME_Q0_RAD_Q16, RIG_HOME_Q1_RAD_Q16, RIG_HOME_Q2_RAD_Q16);
 }
 
 /* ---- calls into the core ------------------------------------------------- */
@@ -284,8 +284,8 @@ bool rig_tx_length(uint32_t base, uint8_t *len)
 int32_t rig_wire_q16(int32_t q_rad_q28)
 {
     const int64_t v = fw_rshift_round_i64(q_rad_q28, RIG_ENC_SHIFT);
-    return (int32_t)(v < RIG_ENC_MIN_Q16 ? RIG_ENC_MIN_Q16
-                                         : (v > RIG_ENC_MAX_Q16 ? RIG_ENC_MAX_Q16 : v));
+    return (int32_t)(v < RIG_ENC_MIN_RAD_Q16 ? RIG_ENC_MIN_RAD_Q16
+                                         : (v > RIG_ENC_MAX_RAD_Q16 ? RIG_ENC_MAX_RAD_Q16 : v));
 }
 
 int32_t rig_effort_wire(int32_t effort_nm_q16)

@@ -39,18 +39,18 @@
 /* v (a compile-time double) in Q(bits), rounded to nearest */
 #define RIG_Q(v, bits) ((int32_t)((v) * (double)(1LL << (bits)) + ((v) >= 0 ? 0.5 : -0.5)))
 
-#define RIG_ENC_SHIFT 12          /* Q28 rad -> ENC_Q*'s Q16 rad (scale 2^-16) */
-#define RIG_ENC_MIN_Q16 (-262144) /* ENC_Q*: 19-bit signed */
-#define RIG_ENC_MAX_Q16 262143
-#define RIG_GOAL_PER_M 10000.0    /* GOAL_X/Y/Z: scale 0.0001 m */
-#define RIG_TORQUE_PER_NM 10      /* TQ_TAU*: scale 0.1 N*m */
-#define RIG_COMMAND_SEQ 7u        /* CMD_SEQ of rig_command(): any, the answer echoes it */
+#define RIG_ENC_SHIFT 12              /* Q28 rad -> ENC_Q*'s Q16 rad (scale 2^-16) */
+#define RIG_ENC_MIN_RAD_Q16 (-262144) /* ENC_Q*: 19-bit signed */
+#define RIG_ENC_MAX_RAD_Q16 262143
+#define RIG_GOAL_PER_M 10000.0        /* GOAL_X/Y/Z: scale 0.0001 m */
+#define RIG_TORQUE_PER_NM 10          /* TQ_TAU*: scale 0.1 N*m */
+#define RIG_COMMAND_SEQ 7u            /* CMD_SEQ of rig_command(): any, the answer echoes it */
 
 /* The home pose (0, 0.6, -1.2) rad, in the wire's Q16: rig_up()'s first
  * encoder frame. */
-#define RIG_HOME_Q0_Q16 0
-#define RIG_HOME_Q1_Q16 39322
-#define RIG_HOME_Q2_Q16 (-78643)
+#define RIG_HOME_Q0_RAD_Q16 0
+#define RIG_HOME_Q1_RAD_Q16 39322
+#define RIG_HOME_Q2_RAD_Q16 (-78643)
 
 typedef struct {
     fw_ctrl_cfg_t cfg;  /* the configuration the controller runs on */
