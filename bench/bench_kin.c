@@ -11,15 +11,7 @@
 
 #include "fw/fixed.h"
 #include "fw/kin.h"
-
-typedef struct {
-    double l[3];
-    double q_min[3], q_max[3];
-    double z_min;
-} kd_cfg_t;
-
-void kd_fk(const kd_cfg_t *cfg, const double q[3], double p[3]);
-int kd_ik(const kd_cfg_t *cfg, const double p[3], double q0_hint, double q[4][3], int within[4]);
+#include "kin_double.h"
 
 #define NPTS 1024
 #define REPEATS 7
@@ -93,7 +85,7 @@ int main(int argc, char **argv)
     });
     BENCH("fixed_ik", {
         fw_kin_solutions_t s;
-        acc += fw_kin_ik(&cfg, pf[k], 0, &s) + s.q_rad_q28[0][1] + s.q_rad_q28[3][2];
+        acc += (int64_t)fw_kin_ik(&cfg, pf[k], 0, &s) + s.q_rad_q28[0][1] + s.q_rad_q28[3][2];
     });
     BENCH("double_ik", {
         double q[4][3];
@@ -102,7 +94,7 @@ int main(int argc, char **argv)
     });
     BENCH("fixed_ik_select", {
         int32_t q[3];
-        acc += fw_kin_ik_select(&cfg, pf[k], FW_KIN_BRANCH_NEAREST, qf[k], q) + q[1];
+        acc += (int64_t)fw_kin_ik_select(&cfg, pf[k], FW_KIN_BRANCH_NEAREST, qf[k], q) + q[1];
     });
     BENCH("fixed_jacobian", {
         int32_t J[3][3];
