@@ -12,9 +12,9 @@
  *                workspace check and trajectory plan, answered by GOAL_STATUS
  * The arm "follows" perfectly: each encoder frame carries the last set point,
  * so no watchdog trips. Means over all timed calls, best of REPEATS runs.
- * The frames are the test rig's (tests/rig), built before the timed calls,
+ * The frames are the test harness's (tests/harness), built before the timed calls,
  * which go to the core directly. A run that faults or refuses a goal fails
- * a RIG_CHECK (the program aborts, nothing is printed on stdout).
+ * a TH_CHECK (the program aborts, nothing is printed on stdout).
  * Usage: bench_tick [steps per run] */
 #include <stdio.h>
 #include <stdlib.h>
@@ -23,8 +23,8 @@
 #include "arm.h"
 #include "fw/ctrl.h"
 #include "fw/ctrl_cfg.h"
-#include "rig/check.h"
-#include "rig/rig.h"
+#include "harness/check.h"
+#include "harness/harness.h"
 
 #define REPEATS 5
 
@@ -40,10 +40,10 @@ static const double GOALS[][3] = {{1.2, 0.5, 1.4}, {0.8, -0.9, 0.7}, {1.5, 0.2, 
 #define NGOALS (sizeof GOALS / sizeof GOALS[0])
 
 /* ENABLED at q = (0, 0.5, 0) rad: a pose the goals reach. */
-static void boot(rig_t *r, const fw_ctrl_cfg_t *cfg)
+static void boot(th_t *r, const fw_ctrl_cfg_t *cfg)
 {
-    rig_boot(r, cfg, 0, 32768, 0);
-    RIG_CHECK(rig_command(r, FW_CMD_ENABLE) == 0 && r->c.state == FW_STATE_ENABLED,
+    th_boot(r, cfg, 0, 32768, 0);
+    TH_CHECK(th_command(r, FW_CMD_ENABLE) == 0 && r->c.state == FW_STATE_ENABLED,
               "the firmware did not enable (state %d)", (int)r->c.state);
 }
 
@@ -55,17 +55,17 @@ static void boot(rig_t *r, const fw_ctrl_cfg_t *cfg)
  * configs/rates.toml; tests/bench/test_bench_drivers.py runs this). */
 #define ENC_BATCH 16
 
-static fw_can_frame_t goal_frame(const rig_t *r, unsigned long g)
+static fw_can_frame_t goal_frame(const th_t *r, unsigned long g)
 {
     const double *p = GOALS[g % NGOALS];
-    return rig_goal_frame(r, p[0], p[1], p[2], (uint8_t)(g + 1u), 0, false, 0);
+    return th_goal_frame(r, p[0], p[1], p[2], (uint8_t)(g + 1u), 0, false, 0);
 }
 
 static double time_steps(bool lockstep, long steps, uint8_t node)
 {
-    static rig_t r;
+    static th_t r;
     fw_ctrl_cfg_t cfg;
-    rig_cfg_default(&cfg, lockstep, node);   /* the configuration of configs/, as armfw boots */
+    th_cfg_default(&cfg, lockstep, node);   /* the configuration of configs/, as armfw boots */
     cfg.params.grav_comp = true;
     boot(&r, &cfg);
     double total = 0;
@@ -75,12 +75,12 @@ static double time_steps(bool lockstep, long steps, uint8_t node)
     while (timed < steps) {
         if (!r.c.goal_active) {   /* keep a move under way (not timed) */
             const fw_can_frame_t gf = goal_frame(&r, g++);
-            rig_feed(&r, &gf);
+            th_feed(&r, &gf);
         }
         fw_can_frame_t batch[ENC_BATCH];
         for (int k = 0; k < ENC_BATCH; k++) {
-            batch[k] = rig_follow_frame(&r, tick);   /* set point of the step before */
-            tick = rig_enc_tick(tick + 1u);
+            batch[k] = th_follow_frame(&r, tick);   /* set point of the step before */
+            tick = th_enc_tick(tick + 1u);
         }
         const double t0 = now_ns();
         for (int k = 0; k < ENC_BATCH; k++) {
@@ -90,16 +90,16 @@ static double time_steps(bool lockstep, long steps, uint8_t node)
         }
         total += now_ns() - t0;
         timed += ENC_BATCH;
-        RIG_CHECK(r.c.state == FW_STATE_ENABLED, "fault %d during the run", (int)r.c.fault);
+        TH_CHECK(r.c.state == FW_STATE_ENABLED, "fault %d during the run", (int)r.c.fault);
     }
     return total / (double)timed;
 }
 
 static double time_goals(long goals, uint8_t node)
 {
-    static rig_t r;
+    static th_t r;
     fw_ctrl_cfg_t cfg;
-    rig_cfg_default(&cfg, true, node);
+    th_cfg_default(&cfg, true, node);
     boot(&r, &cfg);
     fw_can_frame_t gf[NGOALS];
     for (unsigned k = 0; k < NGOALS; k++) {
@@ -111,7 +111,7 @@ static double time_goals(long goals, uint8_t node)
         fw_ctrl_on_frame(&r.cfg, &r.c, &gf[(unsigned long)k % NGOALS], &r.out);
     }
     const double t = (now_ns() - t0) / (double)goals;
-    RIG_CHECK(r.c.cnt.frames_rejected == 0u, "%u goal frames rejected", r.c.cnt.frames_rejected);
+    TH_CHECK(r.c.cnt.frames_rejected == 0u, "%u goal frames rejected", r.c.cnt.frames_rejected);
     return t;
 }
 

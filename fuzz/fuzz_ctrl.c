@@ -12,14 +12,14 @@
  * fw_ctrl_cfg_check().
  *
  * Input: the two configuration bytes, then a program of operations that drive
- * one fw_ctrl_t on the test rig (tests/rig; see run_op()): raw frames of any
+ * one fw_ctrl_t on the test harness (tests/harness; see run_op()): raw frames of any
  * id, flags and length 0..64; well-formed frames of each kind this firmware
  * receives; encoder frames that follow the set point (so that goals are
  * reached and the PID runs near its operating point); bursts of ticks. The
  * outbox is drained before every call, as the port does.
  *
  * After every call the invariants of fw/ctrl.h are checked (check()); a
- * violation is a failed RIG_CHECK, which prints what failed and aborts:
+ * violation is a failed TH_CHECK, which prints what failed and aborts:
  * libFuzzer reports a crash and saves the input as an artefact. Besides "no
  * crash, no UB", they are: the state is a valid fw_state_t and changes only
  * by a transition of the header's state machine caused by the frame (or
@@ -45,8 +45,8 @@
 #include "arm.h"
 #include "fw/ctrl.h"
 #include "fw/ctrl_cfg.h"
-#include "rig/check.h"
-#include "rig/rig.h"
+#include "harness/check.h"
+#include "harness/harness.h"
 
 #define MAX_TICKS_PER_INPUT 4000u    /* keeps every input fast */
 
@@ -82,11 +82,11 @@ static bool g_watchdogs_always_on; /* FUZZ_CTRL_WATCHDOGS=on */
 static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
 {
     static const int32_t effort_q16[4] = {
-        RIG_Q(3000.0, 16), RIG_Q(10.0, 16), RIG_Q(0.5, 16), RIG_Q(3276.0, 16)
+        TH_Q(3000.0, 16), TH_Q(10.0, 16), TH_Q(0.5, 16), TH_Q(3276.0, 16)
     };
     static const uint32_t rates[4] = {1000, 10, 20000, 250};
     /* configs/: every watchdog on */
-    rig_cfg_default(cfg, (b0 & 1u) != 0u, (uint8_t)((b0 >> 1) & FW_NODE_MASK));
+    th_cfg_default(cfg, (b0 & 1u) != 0u, (uint8_t)((b0 >> 1) & FW_NODE_MASK));
     cfg->params.grav_comp = (b0 & 0x20u) != 0u;
     cfg->rate_hz = rates[(b1 >> 3) & 3u];
     for (int j = 0; j < 3; j++) {
@@ -107,7 +107,7 @@ static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
         const uint32_t hz = cfg->rate_hz / 7u;
         cfg->status_hz = hz < 1u ? 1u : (hz > 1000u ? 1000u : hz);
         cfg->trace_divider = 1;
-        cfg->reach_tol_m_q24 = RIG_Q(0.05, 24);
+        cfg->reach_tol_m_q24 = TH_Q(0.05, 24);
     }
     if ((b1 & 0x20u) != 0u) {
         cfg->trace_divider = 0;
@@ -118,14 +118,14 @@ static void make_cfg(fw_ctrl_cfg_t *cfg, uint8_t b0, uint8_t b1)
         cfg->following_error_ms = 0;
         cfg->saturation_ms = 0;
         cfg->host_timeout_ms = 0;
-        cfg->joint_limit_margin_rad_q28 = RIG_Q(1.0, 28);
+        cfg->joint_limit_margin_rad_q28 = TH_Q(1.0, 28);
     }
     if ((b1 & 0x80u) != 0u) { /* a floor the elbow can meet, no shell tolerance */
-        cfg->kin.z_min_m_q24 = RIG_Q(0.5, 24);
+        cfg->kin.z_min_m_q24 = TH_Q(0.5, 24);
         cfg->kin.shell_tol_m_q24 = 0;
     }
     fw_cfg_problem_t why[1];
-    RIG_CHECK(fw_ctrl_cfg_check(cfg, why, 1) == 0u, "harness configuration refused: %s %s",
+    TH_CHECK(fw_ctrl_cfg_check(cfg, why, 1) == 0u, "harness configuration refused: %s %s",
               why[0].field, why[0].reason);
 }
 
@@ -143,7 +143,7 @@ static bool accepted_frame(const fw_ctrl_cfg_t *cfg, const fw_can_frame_t *f, ui
     *base = f->id & ~FW_NODE_MASK;
     const bool bcast = *base == ARM_ESTOP_FRAME_ID && (f->id & FW_NODE_MASK) == 0u;
     uint8_t want;
-    return (ours(cfg, f->id) || bcast) && rig_rx_length(*base, &want) && f->flags == 0u &&
+    return (ours(cfg, f->id) || bcast) && th_rx_length(*base, &want) && f->flags == 0u &&
            f->len == want;
 }
 
@@ -152,23 +152,23 @@ static void check_params(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *c)
     const fw_ctrl_params_t *p = &c->prm;
     for (int j = 0; j < 3; j++) {
         const fw_pid_cfg_t *pid = &p->pid[j];
-        RIG_CHECK(pid->effort_nm_q16 > 0 && pid->effort_nm_q16 <= cfg->effort_max_nm_q16[j],
+        TH_CHECK(pid->effort_nm_q16 > 0 && pid->effort_nm_q16 <= cfg->effort_max_nm_q16[j],
                   "joint %d effort %d, ceiling %d", j, pid->effort_nm_q16,
                   cfg->effort_max_nm_q16[j]);
-        RIG_CHECK(pid->i_clamp_nm_q16 >= 0 && pid->i_clamp_nm_q16 <= pid->effort_nm_q16,
+        TH_CHECK(pid->i_clamp_nm_q16 >= 0 && pid->i_clamp_nm_q16 <= pid->effort_nm_q16,
                   "joint %d i_clamp %d effort %d", j, pid->i_clamp_nm_q16, pid->effort_nm_q16);
-        RIG_CHECK(pid->p_q16 >= 0 && pid->p_q16 <= FW_GAIN_MAX_Q16 && pid->i_q16 >= 0 &&
+        TH_CHECK(pid->p_q16 >= 0 && pid->p_q16 <= FW_GAIN_MAX_Q16 && pid->i_q16 >= 0 &&
                   pid->i_q16 <= FW_GAIN_MAX_Q16 && pid->d_q16 >= 0 &&
                   pid->d_q16 <= FW_GAIN_MAX_Q16, "joint %d gains %d %d %d", j, pid->p_q16,
                   pid->i_q16, pid->d_q16);
-        RIG_CHECK(pid->d_alpha_q16 > 0 && pid->d_alpha_q16 <= 65536, "joint %d alpha %d", j,
+        TH_CHECK(pid->d_alpha_q16 > 0 && pid->d_alpha_q16 <= 65536, "joint %d alpha %d", j,
                   pid->d_alpha_q16);
-        RIG_CHECK(p->d_filter_hz[j] <= cfg->rate_hz / 2u, "joint %d filter %u Hz", j,
+        TH_CHECK(p->d_filter_hz[j] <= cfg->rate_hz / 2u, "joint %d filter %u Hz", j,
                   p->d_filter_hz[j]);
     }
-    RIG_CHECK(p->grav.m_ee_kg_q16 >= 0 && p->grav.m_ee_kg_q16 <= (200 << 16), "payload %d",
+    TH_CHECK(p->grav.m_ee_kg_q16 >= 0 && p->grav.m_ee_kg_q16 <= (200 << 16), "payload %d",
               p->grav.m_ee_kg_q16);
-    RIG_CHECK(p->max_speed_rad_s_q16 > 0 && p->max_speed_rad_s_q16 <= (20 << 16), "speed %d",
+    TH_CHECK(p->max_speed_rad_s_q16 > 0 && p->max_speed_rad_s_q16 <= (20 << 16), "speed %d",
               p->max_speed_rad_s_q16);
 }
 
@@ -182,25 +182,25 @@ static void check_transition(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const
     }
     const fw_state_t from = b->state, to = c->state;
     if (to == FW_STATE_FAULT) { /* a watchdog or limit: a tick or a frame, from ENABLED */
-        RIG_CHECK(from == FW_STATE_ENABLED && c->fault != FW_FAULT_NONE,
+        TH_CHECK(from == FW_STATE_ENABLED && c->fault != FW_FAULT_NONE,
                   "FAULT entered from %d with fault %d", from, c->fault);
         uint32_t b_id;
-        RIG_CHECK(f == NULL || accepted_frame(cfg, f, &b_id),
+        TH_CHECK(f == NULL || accepted_frame(cfg, f, &b_id),
                   "FAULT entered by a frame the handler must drop: id 0x%x", f->id);
         return;
     }
-    RIG_CHECK(f != NULL, "tick moved %d -> %d", from, to);
+    TH_CHECK(f != NULL, "tick moved %d -> %d", from, to);
     uint32_t base;
-    RIG_CHECK(accepted_frame(cfg, f, &base),
+    TH_CHECK(accepted_frame(cfg, f, &base),
               "state %d -> %d by a frame the handler must drop: id 0x%x flags %u len %u", from,
               to, f->id, f->flags, f->len);
     switch (to) {
     case FW_STATE_ESTOP:
-        RIG_CHECK(base == ARM_ESTOP_FRAME_ID && (f->data[0] & 1u) == 1u,
+        TH_CHECK(base == ARM_ESTOP_FRAME_ID && (f->data[0] & 1u) == 1u,
                   "ESTOP entered by id 0x%x data0 %u", f->id, f->data[0]);
         break;
     case FW_STATE_IDLE:
-        RIG_CHECK((from == FW_STATE_BOOT && base == ARM_ENCODER_FEEDBACK_FRAME_ID) ||
+        TH_CHECK((from == FW_STATE_BOOT && base == ARM_ENCODER_FEEDBACK_FRAME_ID) ||
                   (from == FW_STATE_ENABLED && base == ARM_COMMAND_FRAME_ID &&
                    f->data[0] == FW_CMD_DISABLE) ||
                   ((from == FW_STATE_FAULT || from == FW_STATE_ESTOP) &&
@@ -208,37 +208,37 @@ static void check_transition(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const
                   "IDLE entered from %d by id 0x%x data0 %u", from, f->id, f->data[0]);
         break;
     case FW_STATE_ENABLED:
-        RIG_CHECK(from == FW_STATE_IDLE && base == ARM_COMMAND_FRAME_ID &&
+        TH_CHECK(from == FW_STATE_IDLE && base == ARM_COMMAND_FRAME_ID &&
                   f->data[0] == FW_CMD_ENABLE, "ENABLED entered from %d by id 0x%x data0 %u",
                   from, f->id, f->data[0]);
         break;
     case FW_STATE_BOOT: /* CLEAR_FAULT of an e-stop that came before any encoder frame */
-        RIG_CHECK(from == FW_STATE_ESTOP && !c->have_encoder && base == ARM_COMMAND_FRAME_ID &&
+        TH_CHECK(from == FW_STATE_ESTOP && !c->have_encoder && base == ARM_COMMAND_FRAME_ID &&
                   f->data[0] == FW_CMD_CLEAR_FAULT, "BOOT entered from %d by id 0x%x", from,
                   f->id);
         break;
     default:
-        RIG_CHECK(false, "state %d -> %d by a frame (id 0x%x)", from, to, f->id);
+        TH_CHECK(false, "state %d -> %d by a frame (id 0x%x)", from, to, f->id);
     }
 }
 
 static void check_outbox(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t *c,
                          const fw_outbox_t *out, unsigned *torque_frames)
 {
-    RIG_CHECK(out->count <= FW_OUTBOX_MAX, "outbox count %u", out->count);
+    TH_CHECK(out->count <= FW_OUTBOX_MAX, "outbox count %u", out->count);
     *torque_frames = 0;
     for (unsigned k = 0; k < out->count; k++) {
         const fw_can_frame_t *o = &out->frame[k];
         const uint32_t base = o->id & ~FW_NODE_MASK;
         uint8_t want;
-        RIG_CHECK(ours(cfg, o->id) && rig_tx_length(base, &want) && o->len == want &&
+        TH_CHECK(ours(cfg, o->id) && th_tx_length(base, &want) && o->len == want &&
                   o->flags == 0u, "emitted frame %u: id 0x%x len %u flags %u", k, o->id, o->len,
                   o->flags);
         if (base != ARM_TORQUE_SETPOINT_FRAME_ID) {
             continue;
         }
         (*torque_frames)++;
-        const struct arm_torque_setpoint_t t = rig_torque(o);
+        const struct arm_torque_setpoint_t t = th_torque(o);
         const int32_t tau[3] = {t.tq_tau0, t.tq_tau1, t.tq_tau2};
         for (int j = 0; j < 3; j++) {
             /* the effort limit in force when the frame was computed: now, or
@@ -246,20 +246,20 @@ static void check_outbox(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_
              * never merely the boot ceiling */
             const int32_t active = b->prm.pid[j].effort_nm_q16 > c->prm.pid[j].effort_nm_q16
                                        ? b->prm.pid[j].effort_nm_q16 : c->prm.pid[j].effort_nm_q16;
-            const int32_t lim = rig_effort_wire(active);
-            RIG_CHECK(lim <= rig_effort_wire(cfg->effort_max_nm_q16[j]),
+            const int32_t lim = th_effort_wire(active);
+            TH_CHECK(lim <= th_effort_wire(cfg->effort_max_nm_q16[j]),
                       "active limit %d above the ceiling", lim);
-            RIG_CHECK(tau[j] >= -lim && tau[j] <= lim, "torque %d of joint %d beyond its active "
+            TH_CHECK(tau[j] >= -lim && tau[j] <= lim, "torque %d of joint %d beyond its active "
                       "effort limit %d", tau[j], j, lim);
         }
-        RIG_CHECK(t.tq_brake == 1u || c->state == FW_STATE_ENABLED,
+        TH_CHECK(t.tq_brake == 1u || c->state == FW_STATE_ENABLED,
                   "brake released in state %d", c->state);
-        RIG_CHECK(c->state == FW_STATE_ENABLED ||
+        TH_CHECK(c->state == FW_STATE_ENABLED ||
                   (t.tq_brake == 1u && tau[0] == 0 && tau[1] == 0 && tau[2] == 0),
                   "state %d (outside ENABLED) but TORQUE_SETPOINT tick %u brake %u "
                   "tau %d %d %d (0.1 N*m)", c->state, t.tq_tick, t.tq_brake, tau[0], tau[1],
                   tau[2]);
-        RIG_CHECK(t.tq_tick == c->enc_tick, "torque tick %u, encoder tick %u", t.tq_tick,
+        TH_CHECK(t.tq_tick == c->enc_tick, "torque tick %u, encoder tick %u", t.tq_tick,
                   c->enc_tick);
     }
 }
@@ -274,38 +274,38 @@ static bool same_control(const fw_ctrl_t *a, const fw_ctrl_t *b)
 static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t *c,
                   const fw_outbox_t *out, const fw_can_frame_t *f)
 {
-    RIG_CHECK(c->state >= FW_STATE_BOOT && c->state <= FW_STATE_ESTOP, "state %d", c->state);
-    RIG_CHECK((unsigned)c->fault <= 255u, "fault %d", c->fault);  /* FS_FAULT is 8 bits */
-    RIG_CHECK(c->state != FW_STATE_FAULT || c->fault != FW_FAULT_NONE, "FAULT without a fault");
-    RIG_CHECK(c->fault == FW_FAULT_NONE || c->state == FW_STATE_FAULT ||
+    TH_CHECK(c->state >= FW_STATE_BOOT && c->state <= FW_STATE_ESTOP, "state %d", c->state);
+    TH_CHECK((unsigned)c->fault <= 255u, "fault %d", c->fault);  /* FS_FAULT is 8 bits */
+    TH_CHECK(c->state != FW_STATE_FAULT || c->fault != FW_FAULT_NONE, "FAULT without a fault");
+    TH_CHECK(c->fault == FW_FAULT_NONE || c->state == FW_STATE_FAULT ||
               c->state == FW_STATE_ESTOP, "fault %d in state %d", c->fault, c->state);
     check_transition(cfg, b, c, f);
     /* BOOT only before the first encoder frame; IDLE and ENABLED only after
      * it (an e-stop may come at any time, so ESTOP may lack feedback) */
-    RIG_CHECK(c->state != FW_STATE_BOOT || !c->have_encoder, "BOOT with an encoder reading");
-    RIG_CHECK(c->have_encoder || c->state == FW_STATE_BOOT || c->state == FW_STATE_ESTOP,
+    TH_CHECK(c->state != FW_STATE_BOOT || !c->have_encoder, "BOOT with an encoder reading");
+    TH_CHECK(c->have_encoder || c->state == FW_STATE_BOOT || c->state == FW_STATE_ESTOP,
               "state %d without any encoder frame", c->state);
-    RIG_CHECK(!c->goal_active || c->state == FW_STATE_ENABLED, "goal active in state %d",
+    TH_CHECK(!c->goal_active || c->state == FW_STATE_ENABLED, "goal active in state %d",
               c->state);
-    RIG_CHECK(c->line == false || c->state == FW_STATE_ENABLED || b->line == c->line,
+    TH_CHECK(c->line == false || c->state == FW_STATE_ENABLED || b->line == c->line,
               "line move started outside ENABLED");
 
     /* counters */
-    RIG_CHECK(c->cnt.frames_rx == b->cnt.frames_rx + (f != NULL ? 1u : 0u),
+    TH_CHECK(c->cnt.frames_rx == b->cnt.frames_rx + (f != NULL ? 1u : 0u),
               "frames_rx %u -> %u", b->cnt.frames_rx, c->cnt.frames_rx);
-    RIG_CHECK(c->cnt.frames_rejected >= b->cnt.frames_rejected &&
+    TH_CHECK(c->cnt.frames_rejected >= b->cnt.frames_rejected &&
               c->cnt.frames_rejected - b->cnt.frames_rejected <= (f != NULL ? 1u : 0u),
               "frames_rejected %u -> %u", b->cnt.frames_rejected, c->cnt.frames_rejected);
-    RIG_CHECK(c->cnt.frames_rejected == c->cnt.bad_length + c->cnt.unknown_id +
+    TH_CHECK(c->cnt.frames_rejected == c->cnt.bad_length + c->cnt.unknown_id +
                   c->cnt.bad_format + c->cnt.bad_value + c->cnt.wrong_state +
                   c->cnt.bad_sequence,
               "frames_rejected %u is not the sum of its causes", c->cnt.frames_rejected);
-    RIG_CHECK(c->cnt.encoder_lost >= b->cnt.encoder_lost, "encoder_lost decreased");
-    RIG_CHECK(c->cnt.deadline_misses == b->cnt.deadline_misses &&
+    TH_CHECK(c->cnt.encoder_lost >= b->cnt.encoder_lost, "encoder_lost decreased");
+    TH_CHECK(c->cnt.deadline_misses == b->cnt.deadline_misses &&
               c->cnt.send_errors == b->cnt.send_errors, "the port's counters changed by a frame");
-    RIG_CHECK(c->cnt.outbox_overflow == 0u, "outbox overflowed (%u frames dropped)",
+    TH_CHECK(c->cnt.outbox_overflow == 0u, "outbox overflowed (%u frames dropped)",
               c->cnt.outbox_overflow);
-    RIG_CHECK(c->steps >= b->steps && c->ticks >= b->ticks, "steps/ticks decreased");
+    TH_CHECK(c->steps >= b->steps && c->ticks >= b->ticks, "steps/ticks decreased");
 
     unsigned torque_frames;
     check_outbox(cfg, b, c, out, &torque_frames);
@@ -317,7 +317,7 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
         const bool is_encoder = accepted && base == ARM_ENCODER_FEEDBACK_FRAME_ID;
         /* lockstep answers an encoder frame with one torque frame (or none,
          * if it refuses the frame as stale); nothing else sends torque */
-        RIG_CHECK(torque_frames <= (cfg->lockstep && is_encoder ? 1u : 0u),
+        TH_CHECK(torque_frames <= (cfg->lockstep && is_encoder ? 1u : 0u),
                   "%u torque frames for id 0x%x (lockstep %d)", torque_frames, f->id,
                   cfg->lockstep);
         const bool bcast = (f->id & ~FW_NODE_MASK) == ARM_ESTOP_FRAME_ID &&
@@ -326,33 +326,33 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
             /* another arm's frame: nothing but frames_rx may change */
             fw_ctrl_t expect = *b;
             expect.cnt.frames_rx = c->cnt.frames_rx;
-            RIG_CHECK(memcmp(&expect, c, sizeof expect) == 0 && out->count == 0u,
+            TH_CHECK(memcmp(&expect, c, sizeof expect) == 0 && out->count == 0u,
                       "frame for another node (id 0x%x) changed the controller", f->id);
         }
         /* a rejected frame is never applied; a run of them may trip a
          * watchdog (FAULT), which enter() handles like any fault */
         if (c->cnt.frames_rejected != b->cnt.frames_rejected && c->state != FW_STATE_FAULT) {
-            RIG_CHECK(c->state == b->state && same_control(b, c) &&
+            TH_CHECK(c->state == b->state && same_control(b, c) &&
                       c->goal_active == b->goal_active && c->goal_id == b->goal_id &&
                       memcmp(&c->prm, &b->prm, sizeof c->prm) == 0,
                       "rejected frame id 0x%x changed the control state", f->id);
         }
         if (!accepted) {
-            RIG_CHECK(c->state == b->state && same_control(b, c) && out->count == 0u &&
+            TH_CHECK(c->state == b->state && same_control(b, c) && out->count == 0u &&
                       memcmp(&c->prm, &b->prm, sizeof c->prm) == 0 &&
                       c->have_encoder == b->have_encoder,
                       "dropped frame id 0x%x flags %u len %u had an effect", f->id, f->flags,
                       f->len);
         }
     } else {
-        RIG_CHECK(torque_frames == (!cfg->lockstep && c->have_encoder ? 1u : 0u),
+        TH_CHECK(torque_frames == (!cfg->lockstep && c->have_encoder ? 1u : 0u),
                   "%u torque frames for a tick", torque_frames);
-        RIG_CHECK(c->ticks == b->ticks + 1u, "ticks %u -> %u", b->ticks, c->ticks);
+        TH_CHECK(c->ticks == b->ticks + 1u, "ticks %u -> %u", b->ticks, c->ticks);
     }
     /* outside ENABLED the set point, trajectory and PID states stay put
      * (the first encoder frame sets the set point to the measured joints) */
     if (b->state != FW_STATE_ENABLED && c->state != FW_STATE_ENABLED && b->have_encoder) {
-        RIG_CHECK(same_control(b, c), "set point/trajectory/PID changed in state %d -> %d",
+        TH_CHECK(same_control(b, c), "set point/trajectory/PID changed in state %d -> %d",
                   b->state, c->state);
     }
 }
@@ -360,23 +360,23 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
 /* ---- driver ------------------------------------------------------------- */
 
 typedef struct {
-    rig_t rig;
+    th_t th;
     uint32_t ticks_left;
 } run_t;
 
 static void feed(run_t *r, const fw_can_frame_t *f)
 {
-    const fw_ctrl_t before = r->rig.c;
-    rig_feed(&r->rig, f);
-    check(&r->rig.cfg, &before, &r->rig.c, &r->rig.out, f);
+    const fw_ctrl_t before = r->th.c;
+    th_feed(&r->th, f);
+    check(&r->th.cfg, &before, &r->th.c, &r->th.out, f);
 }
 
 static void tick(run_t *r, uint32_t n)
 {
     for (uint32_t k = 0; k < n && r->ticks_left > 0u; k++, r->ticks_left--) {
-        const fw_ctrl_t before = r->rig.c;
-        rig_tick(&r->rig, 1);
-        check(&r->rig.cfg, &before, &r->rig.c, &r->rig.out, NULL);
+        const fw_ctrl_t before = r->th.c;
+        th_tick(&r->th, 1);
+        check(&r->th.cfg, &before, &r->th.c, &r->th.out, NULL);
     }
 }
 
@@ -384,13 +384,13 @@ static void tick(run_t *r, uint32_t n)
  * a small input-chosen offset), else taken from the input. */
 static void encoder(run_t *r, input_t *in, bool follow, uint8_t tick_step)
 {
-    const rig_t *g = &r->rig;
+    const th_t *g = &r->th;
     int32_t q[3];
     for (int j = 0; j < 3; j++) {
-        q[j] = follow ? rig_wire_q16(g->c.q_sp_rad_q28[j]) + (int8_t)take8(in)
+        q[j] = follow ? th_wire_q16(g->c.q_sp_rad_q28[j]) + (int8_t)take8(in)
                       : (int32_t)(take_le(in, 3) << 13) >> 13;  /* 19-bit signed */
     }
-    const fw_can_frame_t f = rig_encoder_frame(g, rig_enc_tick(g->c.enc_tick + tick_step), q[0],
+    const fw_can_frame_t f = th_encoder_frame(g, th_enc_tick(g->c.enc_tick + tick_step), q[0],
                                                q[1], q[2]);
     feed(r, &f);
 }
@@ -422,8 +422,8 @@ static void run_op(run_t *r, input_t *in)
     case 3: { /* a well-formed frame of one kind, to our node (or e-stop broadcast) */
         const uint32_t base = rx_bases[op & 7u];
         f.id = base | ((op & 8u) != 0u && base == ARM_ESTOP_FRAME_ID
-                       ? 0u : (r->rig.cfg.node_id & FW_NODE_MASK));
-        if (!rig_rx_length(base, &f.len)) {
+                       ? 0u : (r->th.cfg.node_id & FW_NODE_MASK));
+        if (!th_rx_length(base, &f.len)) {
             f.len = 8;
         }
         for (unsigned k = 0; k < f.len; k++) {
@@ -436,8 +436,8 @@ static void run_op(run_t *r, input_t *in)
         encoder(r, in, (op & 16u) != 0u, (uint8_t)(op & 7u));
         break;
     case 5: /* a command (or e-stop) with the right encoding */
-        f = (op & 3u) == 0u ? rig_estop_frame(&r->rig, 1)
-                            : rig_command_frame(&r->rig, (uint8_t)(op & 3u), take8(in));
+        f = (op & 3u) == 0u ? th_estop_frame(&r->th, 1)
+                            : th_command_frame(&r->th, (uint8_t)(op & 3u), take8(in));
         feed(r, &f);
         break;
     case 6: /* a burst of ticks */
@@ -445,7 +445,7 @@ static void run_op(run_t *r, input_t *in)
         break;
     default: /* a long run: steps a move to its end, with a following plant */
         for (uint32_t k = 0; k < (uint32_t)(op & 31u) * 16u + 1u && r->ticks_left > 0u; k++) {
-            if (r->rig.cfg.lockstep) {
+            if (r->th.cfg.lockstep) {
                 r->ticks_left--;
                 input_t none = {NULL, 0};
                 encoder(r, &none, true, 1);
@@ -483,9 +483,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     const uint8_t b0 = take8(&in), b1 = take8(&in);
     fw_ctrl_cfg_t cfg;
     make_cfg(&cfg, b0, b1);
-    rig_start(&r.rig, &cfg);
+    th_start(&r.th, &cfg);
     r.ticks_left = MAX_TICKS_PER_INPUT;
-    check_params(&r.rig.cfg, &r.rig.c);
+    check_params(&r.th.cfg, &r.th.c);
     while (in.n > 0u) {
         run_op(&r, &in);
     }

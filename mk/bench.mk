@@ -29,16 +29,16 @@ bench-lockstep: all $(BENCH_BINS)
 bench-steps: all
 	$(BENCH_NS) $(BIN)/python bench/step_table.py --json $(BUILD)/step_table.json
 
-# The C timing drivers (bench/*.c, and the test rig that bench_tick builds its
+# The C timing drivers (bench/*.c, and the test harness that bench_tick builds its
 # frames with) by mk/test.mk's c_objects template, on the native core.
 BENCH_FLAGS := -std=c11 -O2 -D_POSIX_C_SOURCE=199309L
-$(eval $(call c_objects,$(BUILD)/bench,bench,$(CC),$(BENCH_FLAGS) $(RIG_INC)))
-$(eval $(call c_objects,$(BUILD)/bench/rig,tests/rig,$(CC),$(BENCH_FLAGS) $(RIG_INC)))
+$(eval $(call c_objects,$(BUILD)/bench,bench,$(CC),$(BENCH_FLAGS) $(TH_INC)))
+$(eval $(call c_objects,$(BUILD)/bench/harness,tests/harness,$(CC),$(BENCH_FLAGS) $(TH_INC)))
 
 # kinematics: the fixed-point core beside the double-precision build of the
 # same algorithm (bench/kin_double.c); one control step and one goal (bench_tick)
 $(BUILD)/bench_kin: $(BUILD)/bench/bench_kin.o $(BUILD)/bench/kin_double.o $(native_LIB)
-$(BUILD)/bench_tick: $(BUILD)/bench/bench_tick.o $(call rig_objs,$(BUILD)/bench) $(native_LIB)
+$(BUILD)/bench_tick: $(BUILD)/bench/bench_tick.o $(call th_objs,$(BUILD)/bench) $(native_LIB)
 $(BUILD)/bench_kin $(BUILD)/bench_tick:
 	$(CC) -o $@ $^ -lm
 

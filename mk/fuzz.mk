@@ -25,15 +25,15 @@ FUZZ_HARNESS_FLAGS := $(FUZZ_FLAGS) -fsanitize=fuzzer-no-link
 .PHONY: fuzz fuzz-build fuzz-corpus
 fuzz-build: $(FUZZ_BINS)
 
-# The harnesses (fuzz/*.c), the port's codec and the test rig (mk/test.mk's
-# c_objects and rig_objs), all with the harness flags; fuzz_ctrl links the
-# rig and the core's fuzz variant, fuzz_pycan_msgpack the codec and RIG_CHECK.
-$(eval $(call c_objects,$(FUZZ_DIR),fuzz,$(FUZZ_CC),$(FUZZ_HARNESS_FLAGS) $(RIG_INC) -I$(PORT_DIR)))
+# The harnesses (fuzz/*.c), the port's codec and the test harness (mk/test.mk's
+# c_objects and th_objs), all with the harness flags; fuzz_ctrl links the
+# harness and the core's fuzz variant, fuzz_pycan_msgpack the codec and TH_CHECK.
+$(eval $(call c_objects,$(FUZZ_DIR),fuzz,$(FUZZ_CC),$(FUZZ_HARNESS_FLAGS) $(TH_INC) -I$(PORT_DIR)))
 $(eval $(call c_objects,$(FUZZ_DIR)/port,$(PORT_DIR),$(FUZZ_CC),$(FUZZ_HARNESS_FLAGS) $(PORT_INC)))
-$(eval $(call c_objects,$(FUZZ_DIR)/rig,tests/rig,$(FUZZ_CC),$(FUZZ_HARNESS_FLAGS) $(RIG_INC)))
+$(eval $(call c_objects,$(FUZZ_DIR)/harness,tests/harness,$(FUZZ_CC),$(FUZZ_HARNESS_FLAGS) $(TH_INC)))
 
-$(FUZZ_DIR)/fuzz_ctrl: $(call rig_objs,$(FUZZ_DIR)) $(fuzz_LIB)
-$(FUZZ_DIR)/fuzz_pycan_msgpack: $(FUZZ_DIR)/port/pycan_msgpack.o $(FUZZ_DIR)/rig/check.o
+$(FUZZ_DIR)/fuzz_ctrl: $(call th_objs,$(FUZZ_DIR)) $(fuzz_LIB)
+$(FUZZ_DIR)/fuzz_pycan_msgpack: $(FUZZ_DIR)/port/pycan_msgpack.o $(FUZZ_DIR)/harness/check.o
 $(FUZZ_BINS): $(FUZZ_DIR)/fuzz_%: $(FUZZ_DIR)/fuzz_%.o
 	$(FUZZ_CC) $(FUZZ_FLAGS) -fsanitize=fuzzer -o $@ $^
 

@@ -7,7 +7,7 @@
 #                       over the port's CAN link; build/libpycan_msgpack.so:
 #                       the msgpack codec alone, for ctypes
 #   make sanitize-test  build/csan/test_core_sanitized: the core's host unit
-#                       tests (tests/csan, on the test rig tests/rig) over the
+#                       tests (tests/csan, on the test harness tests/harness) over the
 #                       sanitised core
 #   build/arm/arm_kin_check  the Cortex-M4 build of the kinematics for
 #                       qemu-arm (tests/core/test_floatfree.py), when
@@ -55,20 +55,20 @@ $(1)/%.o: $(2)/%.c | $$(GEN_HDRS)
 -include $$(wildcard $(1)/*.d)
 endef
 
-# The test rig (tests/rig: frames by the codec, a fake clock, RIG_CHECK),
-# compiled in each variant that links it: $(call rig_objs,VARIANT_DIR).
-RIG_SRCS := $(sort $(wildcard tests/rig/*.c))
-RIG_INC  := $(CORE_INC) -Itests
-rig_objs  = $(RIG_SRCS:tests/rig/%.c=$(1)/rig/%.o)
-$(eval $(call c_objects,$(BUILD)/csan/rig,tests/rig,$(SAN_CC),$(CSAN_FLAGS) $(RIG_INC)))
+# The C test harness (tests/harness: frames by the codec, a fake clock, TH_CHECK),
+# compiled in each variant that links it: $(call th_objs,VARIANT_DIR).
+TH_SRCS := $(sort $(wildcard tests/harness/*.c))
+TH_INC  := $(CORE_INC) -Itests
+th_objs  = $(TH_SRCS:tests/harness/%.c=$(1)/harness/%.o)
+$(eval $(call c_objects,$(BUILD)/csan/harness,tests/harness,$(SAN_CC),$(CSAN_FLAGS) $(TH_INC)))
 
 # The sanitised unit tests: the runner and a suite per subject (tests/csan).
 CSAN_SRCS := $(sort $(wildcard tests/csan/*.c))
 CSAN_OBJS := $(CSAN_SRCS:tests/csan/%.c=$(BUILD)/csan/tests/%.o)
-$(eval $(call c_objects,$(BUILD)/csan/tests,tests/csan,$(SAN_CC),$(CSAN_FLAGS) $(RIG_INC)))
+$(eval $(call c_objects,$(BUILD)/csan/tests,tests/csan,$(SAN_CC),$(CSAN_FLAGS) $(TH_INC)))
 
 sanitize-test: $(BUILD)/csan/test_core_sanitized
-$(BUILD)/csan/test_core_sanitized: $(CSAN_OBJS) $(call rig_objs,$(BUILD)/csan) $(csan_LIB)
+$(BUILD)/csan/test_core_sanitized: $(CSAN_OBJS) $(call th_objs,$(BUILD)/csan) $(csan_LIB)
 	$(SAN_CC) $(CSAN_FLAGS) -o $@ $^
 
 # The kinematics for Cortex-M4 as a freestanding program for qemu-arm; the

@@ -10,7 +10,7 @@
  * behaviour or out-of-bounds access aborts the run with a report. The
  * checks are what the headers promise on those edges (bounds, reasons,
  * state changes), not the numerics the Python tests cover. The suites, one
- * file per subject (test_*.c), drive the core on the test rig (tests/rig)
+ * file per subject (test_*.c), drive the core on the test harness (tests/harness)
  * with the default configuration, fw_ctrl_cfg_default() (configs/, every
  * watchdog on), the one the stack runs.
  *
@@ -27,10 +27,10 @@ static int g_tests, g_failed_tests;
 
 static void run(const char *name, void (*fn)(void))
 {
-    const unsigned long before = rig_check_failures();
+    const unsigned long before = th_check_failures();
     fn();
     g_tests++;
-    if (rig_check_failures() != before) {
+    if (th_check_failures() != before) {
         g_failed_tests++;
         printf("not ok %d %s\n", g_tests, name);
     } else {
@@ -41,9 +41,9 @@ static void run(const char *name, void (*fn)(void))
 
 int main(void)
 {
-    rig_check_keep_going();
+    th_check_keep_going();
 #define CSAN_RUN(fn) run(#fn, fn);
     CSAN_TESTS(CSAN_RUN)
-    printf("1..%d\n# failed %d\n# checks made %lu\n", g_tests, g_failed_tests, rig_check_made());
+    printf("1..%d\n# failed %d\n# checks made %lu\n", g_tests, g_failed_tests, th_check_made());
     return g_failed_tests == 0 ? 0 : 1;
 }

@@ -1,18 +1,18 @@
 /*
  * tests/csan/suite.h: what the suites of the core's sanitised unit tests
  * share: the list of tests (run.c runs it in this order), the edge values
- * they drive the core with, and the test rig (tests/rig).
+ * they drive the core with, and the test harness (tests/harness).
  *
  * A test is a void function of one suite file (test_<subject>.c) that
- * checks with RIG_CHECK; it passes when none of its checks failed.
+ * checks with TH_CHECK; it passes when none of its checks failed.
  */
 #ifndef CSAN_SUITE_H
 #define CSAN_SUITE_H
 
 #include <stdint.h>
 
-#include "rig/check.h"
-#include "rig/rig.h"
+#include "harness/check.h"
+#include "harness/harness.h"
 
 #define CSAN_TESTS(X)                      \
     X(test_cfg_default_and_check)          \

@@ -12,48 +12,48 @@
 
 static void ctrl_state_machine(bool lockstep)
 {
-    rig_t r;
-    rig_up(&r, lockstep);
-    RIG_CHECK(rig_command(&r, FW_CMD_DISABLE) == 0);       /* already IDLE */
-    RIG_CHECK(rig_command(&r, FW_CMD_CLEAR_FAULT) == 0);
-    RIG_CHECK(rig_command(&r, 0) == 2 && rig_command(&r, 200) == 2);
-    RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 0 && r.c.state == FW_STATE_ENABLED);
-    RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 0);        /* idempotent */
-    RIG_CHECK(rig_command(&r, FW_CMD_CLEAR_FAULT) == 1);   /* nothing to clear in ENABLED */
+    th_t r;
+    th_up(&r, lockstep);
+    TH_CHECK(th_command(&r, FW_CMD_DISABLE) == 0);       /* already IDLE */
+    TH_CHECK(th_command(&r, FW_CMD_CLEAR_FAULT) == 0);
+    TH_CHECK(th_command(&r, 0) == 2 && th_command(&r, 200) == 2);
+    TH_CHECK(th_command(&r, FW_CMD_ENABLE) == 0 && r.c.state == FW_STATE_ENABLED);
+    TH_CHECK(th_command(&r, FW_CMD_ENABLE) == 0);        /* idempotent */
+    TH_CHECK(th_command(&r, FW_CMD_CLEAR_FAULT) == 1);   /* nothing to clear in ENABLED */
     uint8_t t = 1;
-    for (int k = 0; k < 20; k++, t = rig_enc_tick(t + 1u)) {
-        rig_encoder(&r, t, RIG_HOME_Q0_RAD_Q16, RIG_HOME_Q1_RAD_Q16, RIG_HOME_Q2_RAD_Q16);
-        rig_tick(&r, 1);
-        rig_check_torque_frames(&r);
+    for (int k = 0; k < 20; k++, t = th_enc_tick(t + 1u)) {
+        th_encoder(&r, t, TH_HOME_Q0_RAD_Q16, TH_HOME_Q1_RAD_Q16, TH_HOME_Q2_RAD_Q16);
+        th_tick(&r, 1);
+        th_check_torque_frames(&r);
     }
-    const fw_can_frame_t estop = rig_estop_frame(&r, 1);
-    rig_feed(&r, &estop);
-    RIG_CHECK(r.c.state == FW_STATE_ESTOP, "state %d", (int)r.c.state);
-    rig_encoder(&r, t, RIG_HOME_Q0_RAD_Q16, RIG_HOME_Q1_RAD_Q16, RIG_HOME_Q2_RAD_Q16);
-    rig_tick(&r, 1);
-    rig_check_torque_frames(&r);
-    RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 1 && r.c.state == FW_STATE_ESTOP);
-    RIG_CHECK(rig_command(&r, FW_CMD_DISABLE) == 1);
-    RIG_CHECK(rig_command(&r, FW_CMD_CLEAR_FAULT) == 0 && r.c.state == FW_STATE_IDLE);
-    RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 0 && rig_command(&r, FW_CMD_DISABLE) == 0);
-    RIG_CHECK(r.c.state == FW_STATE_IDLE, "state %d", (int)r.c.state);
-    const fw_can_frame_t estop0 = rig_estop_frame(&r, 0);
+    const fw_can_frame_t estop = th_estop_frame(&r, 1);
+    th_feed(&r, &estop);
+    TH_CHECK(r.c.state == FW_STATE_ESTOP, "state %d", (int)r.c.state);
+    th_encoder(&r, t, TH_HOME_Q0_RAD_Q16, TH_HOME_Q1_RAD_Q16, TH_HOME_Q2_RAD_Q16);
+    th_tick(&r, 1);
+    th_check_torque_frames(&r);
+    TH_CHECK(th_command(&r, FW_CMD_ENABLE) == 1 && r.c.state == FW_STATE_ESTOP);
+    TH_CHECK(th_command(&r, FW_CMD_DISABLE) == 1);
+    TH_CHECK(th_command(&r, FW_CMD_CLEAR_FAULT) == 0 && r.c.state == FW_STATE_IDLE);
+    TH_CHECK(th_command(&r, FW_CMD_ENABLE) == 0 && th_command(&r, FW_CMD_DISABLE) == 0);
+    TH_CHECK(r.c.state == FW_STATE_IDLE, "state %d", (int)r.c.state);
+    const fw_can_frame_t estop0 = th_estop_frame(&r, 0);
     const uint32_t rej = r.c.cnt.frames_rejected;
-    rig_feed(&r, &estop0);
-    RIG_CHECK(r.c.state == FW_STATE_IDLE && r.c.cnt.frames_rejected == rej + 1u,
+    th_feed(&r, &estop0);
+    TH_CHECK(r.c.state == FW_STATE_IDLE && r.c.cnt.frames_rejected == rej + 1u,
               "state %d, frames_rejected %u -> %u", (int)r.c.state, rej, r.c.cnt.frames_rejected);
-    fw_can_frame_t b = rig_estop_frame(&r, 1);
+    fw_can_frame_t b = th_estop_frame(&r, 1);
     b.id = ARM_ESTOP_FRAME_ID;   /* node 0: every arm */
-    rig_feed(&r, &b);
-    RIG_CHECK(r.c.state == FW_STATE_ESTOP, "state %d", (int)r.c.state);
+    th_feed(&r, &b);
+    TH_CHECK(r.c.state == FW_STATE_ESTOP, "state %d", (int)r.c.state);
     if (!lockstep) { /* encoder timeout in real time */
-        RIG_CHECK(rig_command(&r, FW_CMD_CLEAR_FAULT) == 0 && rig_command(&r, FW_CMD_ENABLE) == 0);
-        rig_tick(&r, r.c.tk.encoder_timeout + 2u);
-        RIG_CHECK(r.c.state == FW_STATE_FAULT && r.c.fault == FW_FAULT_ENCODER_TIMEOUT,
+        TH_CHECK(th_command(&r, FW_CMD_CLEAR_FAULT) == 0 && th_command(&r, FW_CMD_ENABLE) == 0);
+        th_tick(&r, r.c.tk.encoder_timeout + 2u);
+        TH_CHECK(r.c.state == FW_STATE_FAULT && r.c.fault == FW_FAULT_ENCODER_TIMEOUT,
                   "state %d fault %d", (int)r.c.state, (int)r.c.fault);
-        rig_check_torque_frames(&r);
-        RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 1);
-        RIG_CHECK(rig_command(&r, FW_CMD_CLEAR_FAULT) == 0 && r.c.fault == FW_FAULT_NONE);
+        th_check_torque_frames(&r);
+        TH_CHECK(th_command(&r, FW_CMD_ENABLE) == 1);
+        TH_CHECK(th_command(&r, FW_CMD_CLEAR_FAULT) == 0 && r.c.fault == FW_FAULT_NONE);
     }
 }
 
@@ -62,8 +62,8 @@ void test_ctrl_state_machine_lockstep(void) { ctrl_state_machine(true); }
 
 void test_ctrl_malformed_frames(void)
 {
-    rig_t r;
-    rig_up(&r, false);
+    th_t r;
+    th_up(&r, false);
     static const uint32_t bases[] = {
         ARM_ESTOP_FRAME_ID, ARM_ENCODER_FEEDBACK_FRAME_ID, ARM_JOINT_TARGET_FRAME_ID,
         ARM_CART_GOAL_FRAME_ID, ARM_COMMAND_FRAME_ID, ARM_PARAM_SET_FRAME_ID,
@@ -74,19 +74,19 @@ void test_ctrl_malformed_frames(void)
     for (unsigned k = 0; k < sizeof bases / sizeof bases[0]; k++) {
         for (unsigned len = 0; len <= 64u; len++) {
             for (unsigned flags = 0; flags < 16u; flags++) {
-                fw_can_frame_t f = rig_frame(&r, bases[k]);
+                fw_can_frame_t f = th_frame(&r, bases[k]);
                 f.flags = (uint8_t)flags;
                 f.len = (uint8_t)len;
                 memcpy(f.data, junk, len);
                 const fw_ctrl_t before = r.c;
-                rig_feed(&r, &f);
-                RIG_CHECK(r.c.cnt.frames_rx == before.cnt.frames_rx + 1u);
-                RIG_CHECK(r.c.cnt.frames_rejected <= before.cnt.frames_rejected + 1u);
+                th_feed(&r, &f);
+                TH_CHECK(r.c.cnt.frames_rx == before.cnt.frames_rx + 1u);
+                TH_CHECK(r.c.cnt.frames_rejected <= before.cnt.frames_rejected + 1u);
                 if (r.c.state != FW_STATE_IDLE) { /* ESTOP 0xFF / ENABLE: legitimate */
-                    RIG_CHECK(bases[k] == ARM_ESTOP_FRAME_ID && flags == 0u && len == 1u,
+                    TH_CHECK(bases[k] == ARM_ESTOP_FRAME_ID && flags == 0u && len == 1u,
                               "id 0x%x flags %u len %u: state %d", f.id, flags, len,
                               (int)r.c.state);
-                    RIG_CHECK(rig_command(&r, FW_CMD_CLEAR_FAULT) == 0);
+                    TH_CHECK(th_command(&r, FW_CMD_CLEAR_FAULT) == 0);
                 }
             }
         }
@@ -95,22 +95,22 @@ void test_ctrl_malformed_frames(void)
 
 void test_outbox_overflow_counted(void)
 {
-    rig_t r;
-    rig_up(&r, true);
-    RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 0);
+    th_t r;
+    th_up(&r, true);
+    TH_CHECK(th_command(&r, FW_CMD_ENABLE) == 0);
     /* a port that did not drain its outbox: the torque answer (and the
      * trace of this step) do not fit */
-    const fw_can_frame_t f = rig_encoder_frame(&r, 1, RIG_HOME_Q0_RAD_Q16, RIG_HOME_Q1_RAD_Q16,
-                                               RIG_HOME_Q2_RAD_Q16);
+    const fw_can_frame_t f = th_encoder_frame(&r, 1, TH_HOME_Q0_RAD_Q16, TH_HOME_Q1_RAD_Q16,
+                                               TH_HOME_Q2_RAD_Q16);
     memset(&r.out, 0, sizeof r.out);
     r.out.count = FW_OUTBOX_MAX;
     const uint32_t before = r.c.cnt.outbox_overflow, steps = r.c.steps;
     fw_ctrl_on_frame(&r.cfg, &r.c, &f, &r.out);
-    RIG_CHECK(r.out.count == FW_OUTBOX_MAX && r.c.cnt.outbox_overflow >= before + 1u,
+    TH_CHECK(r.out.count == FW_OUTBOX_MAX && r.c.cnt.outbox_overflow >= before + 1u,
               "count %u, outbox_overflow %u -> %u", r.out.count, before, r.c.cnt.outbox_overflow);
-    RIG_CHECK(r.c.steps == steps + 1u);  /* the step ran: only its frames were lost */
+    TH_CHECK(r.c.steps == steps + 1u);  /* the step ran: only its frames were lost */
     /* the port's reports */
     fw_ctrl_count_send_error(&r.c);
     fw_ctrl_count_deadline_miss(&r.c);
-    RIG_CHECK(r.c.cnt.send_errors == 1u && r.c.cnt.deadline_misses == 1u);
+    TH_CHECK(r.c.cnt.send_errors == 1u && r.c.cnt.deadline_misses == 1u);
 }

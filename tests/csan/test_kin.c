@@ -15,7 +15,7 @@
 static void kin_cfg(fw_kin_cfg_t *k)
 {
     fw_ctrl_cfg_t c;
-    rig_cfg_default(&c, false, 1);
+    th_cfg_default(&c, false, 1);
     *k = c.kin;
 }
 
@@ -35,23 +35,23 @@ void test_kin_edges(void)
             fw_kin_xdot(&k, q, qd, xd);
             fw_kin_manip_t m;
             fw_kin_manipulability(&k, q, &m);
-            RIG_CHECK(m.measure_q30 >= 0 && m.elbow_sin_q30 >= 0 && m.axis_dist_m_q24 >= 0);
+            TH_CHECK(m.measure_q30 >= 0 && m.elbow_sin_q30 >= 0 && m.axis_dist_m_q24 >= 0);
 
             const int32_t pos[3] = {csan_edge_i32[a], csan_edge_i32[b],
                                     csan_edge_i32[(a * 7 + b) % CSAN_N_EDGE]};
             const fw_kin_reason_t w = fw_kin_workspace(&k, pos);
-            RIG_CHECK(w <= FW_KIN_BAD_VALUE);
+            TH_CHECK(w <= FW_KIN_BAD_VALUE);
             fw_kin_solutions_t s;
             const fw_kin_reason_t r = fw_kin_ik(&k, pos, csan_edge_i32[b], &s);
-            RIG_CHECK(r <= FW_KIN_BAD_VALUE && s.count <= FW_KIN_MAX_SOLUTIONS);
+            TH_CHECK(r <= FW_KIN_BAD_VALUE && s.count <= FW_KIN_MAX_SOLUTIONS);
             for (int br = 0; br < 4; br++) {
                 int32_t qo[3];
                 const fw_kin_reason_t rs = fw_kin_ik_select(&k, pos, (fw_kin_branch_t)br, q, qo);
-                RIG_CHECK(rs <= FW_KIN_BAD_VALUE);
-                RIG_CHECK(br != 3 || rs == FW_KIN_BAD_VALUE);
+                TH_CHECK(rs <= FW_KIN_BAD_VALUE);
+                TH_CHECK(br != 3 || rs == FW_KIN_BAD_VALUE);
                 if (rs == FW_KIN_OK) {
                     for (int j = 0; j < 3; j++) {
-                        RIG_CHECK(qo[j] >= k.q_min_rad_q28[j] && qo[j] <= k.q_max_rad_q28[j]);
+                        TH_CHECK(qo[j] >= k.q_min_rad_q28[j] && qo[j] <= k.q_max_rad_q28[j]);
                     }
                 }
             }
@@ -70,7 +70,7 @@ void test_kin_edges(void)
         const int32_t now[3] = {0, 0, 0};
         (void)fw_kin_ik_select(&k, special[i], FW_KIN_BRANCH_NEAREST, now, qo);
     }
-    RIG_CHECK(fw_kin_ik_select(&k, special[3], (fw_kin_branch_t)-1, special[0],
+    TH_CHECK(fw_kin_ik_select(&k, special[3], (fw_kin_branch_t)-1, special[0],
                                (int32_t[3]){0, 0, 0}) == FW_KIN_BAD_VALUE);
     /* unsupported models are refused, not computed */
     const int32_t bad_l[][3] = {{0, 0, FW_Q24_ONE}, {0, FW_Q24_ONE, 0}, {0, -FW_Q24_ONE, FW_Q24_ONE},
@@ -78,15 +78,15 @@ void test_kin_edges(void)
     for (unsigned i = 0; i < sizeof bad_l / sizeof bad_l[0]; i++) {
         fw_kin_cfg_t b = k;
         memcpy(b.l_m_q24, bad_l[i], sizeof b.l_m_q24);
-        RIG_CHECK(fw_kin_cfg_check(&b) == FW_KIN_BAD_VALUE);
+        TH_CHECK(fw_kin_cfg_check(&b) == FW_KIN_BAD_VALUE);
         fw_kin_solutions_t s;
-        RIG_CHECK(fw_kin_ik(&b, special[3], 0, &s) == FW_KIN_BAD_VALUE);
-        RIG_CHECK(fw_kin_workspace(&b, special[3]) == FW_KIN_BAD_VALUE);
+        TH_CHECK(fw_kin_ik(&b, special[3], 0, &s) == FW_KIN_BAD_VALUE);
+        TH_CHECK(fw_kin_workspace(&b, special[3]) == FW_KIN_BAD_VALUE);
     }
     fw_kin_cfg_t inverted = k;
     inverted.q_min_rad_q28[1] = FW_PI_Q28;
     inverted.q_max_rad_q28[1] = -FW_PI_Q28;
-    RIG_CHECK(fw_kin_cfg_check(&inverted) == FW_KIN_BAD_VALUE);
+    TH_CHECK(fw_kin_cfg_check(&inverted) == FW_KIN_BAD_VALUE);
     /* the largest supported model */
     fw_kin_cfg_t big = k;
     big.l_m_q24[0] = -8 * FW_Q24_ONE;

@@ -17,50 +17,50 @@ void test_ctrl_params(void)
         (uint32_t)FW_GAIN_MAX_Q16, (uint32_t)FW_GAIN_MAX_Q16 + 1u, 0x7FFFFFFFu, 0x80000000u,
         0xFFFFFFFFu,
     };
-    rig_t r;
-    rig_up(&r, false);
+    th_t r;
+    th_up(&r, false);
     for (unsigned joint = 0; joint < 256u; joint += (joint < 4u ? 1u : 63u)) {
         for (unsigned param = 0; param < 256u; param += (param < 11u ? 1u : 61u)) {
             for (unsigned k = 0; k < sizeof values / sizeof values[0]; k++) {
-                const fw_can_frame_t set = rig_param_set_frame(&r, (uint8_t)k, (uint8_t)joint,
+                const fw_can_frame_t set = th_param_set_frame(&r, (uint8_t)k, (uint8_t)joint,
                                                                (uint8_t)param, values[k]);
-                rig_feed(&r, &set);
-                RIG_CHECK(rig_sent(&r, ARM_PARAM_ACK_FRAME_ID) != NULL);
-                const fw_can_frame_t get = rig_param_get_frame(&r, 1, (uint8_t)joint,
+                th_feed(&r, &set);
+                TH_CHECK(th_sent(&r, ARM_PARAM_ACK_FRAME_ID) != NULL);
+                const fw_can_frame_t get = th_param_get_frame(&r, 1, (uint8_t)joint,
                                                                (uint8_t)param);
-                rig_feed(&r, &get);
-                RIG_CHECK(rig_sent(&r, ARM_PARAM_ACK_FRAME_ID) != NULL);
+                th_feed(&r, &get);
+                TH_CHECK(th_sent(&r, ARM_PARAM_ACK_FRAME_ID) != NULL);
                 for (int j = 0; j < 3; j++) {
                     const fw_pid_cfg_t *p = &r.c.prm.pid[j];
-                    RIG_CHECK(p->effort_nm_q16 > 0 &&
+                    TH_CHECK(p->effort_nm_q16 > 0 &&
                               p->effort_nm_q16 <= r.cfg.effort_max_nm_q16[j],
                               "joint %d effort %d, ceiling %d", j, p->effort_nm_q16,
                               r.cfg.effort_max_nm_q16[j]);
-                    RIG_CHECK(p->i_clamp_nm_q16 >= 0 && p->i_clamp_nm_q16 <= p->effort_nm_q16,
+                    TH_CHECK(p->i_clamp_nm_q16 >= 0 && p->i_clamp_nm_q16 <= p->effort_nm_q16,
                               "joint %d i_clamp %d effort %d", j, p->i_clamp_nm_q16,
                               p->effort_nm_q16);
-                    RIG_CHECK(p->p_q16 <= FW_GAIN_MAX_Q16 && p->i_q16 <= FW_GAIN_MAX_Q16 &&
+                    TH_CHECK(p->p_q16 <= FW_GAIN_MAX_Q16 && p->i_q16 <= FW_GAIN_MAX_Q16 &&
                               p->d_q16 <= FW_GAIN_MAX_Q16,
                               "joint %d gains %d %d %d", j, p->p_q16, p->i_q16, p->d_q16);
                 }
             }
         }
         /* run the loop with whatever gains are now in force */
-        RIG_CHECK(rig_command(&r, FW_CMD_ENABLE) == 0);
+        TH_CHECK(th_command(&r, FW_CMD_ENABLE) == 0);
         for (int k = 0; k < 50; k++) {
-            rig_encoder(&r, rig_enc_tick(r.c.enc_tick + 1u),
-                        (k & 1) ? RIG_ENC_MAX_RAD_Q16 : RIG_ENC_MIN_RAD_Q16, 0, k * 5000);
-            rig_tick(&r, 1);
-            rig_check_torque_frames(&r);
+            th_encoder(&r, th_enc_tick(r.c.enc_tick + 1u),
+                        (k & 1) ? TH_ENC_MAX_RAD_Q16 : TH_ENC_MIN_RAD_Q16, 0, k * 5000);
+            th_tick(&r, 1);
+            th_check_torque_frames(&r);
         }
         /* full-scale jumps between ticks trip ENCODER_JUMP: clear or disable */
-        RIG_CHECK(rig_command(&r, r.c.state == FW_STATE_FAULT ? FW_CMD_CLEAR_FAULT
+        TH_CHECK(th_command(&r, r.c.state == FW_STATE_FAULT ? FW_CMD_CLEAR_FAULT
                                                               : FW_CMD_DISABLE) == 0);
     }
     /* the direct API with the extremes */
     uint32_t active = 0;
-    RIG_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 255, 255, 0xFFFFFFFFu, &active) == FW_PARAM_UNKNOWN);
-    RIG_CHECK(active == 0u, "active %u", active);
-    RIG_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 3, FW_PARAM_P, 1, &active) == FW_PARAM_BAD_JOINT);
-    RIG_CHECK(fw_ctrl_get_param(&r.cfg, &r.c, 0, FW_PARAM_COUNT, &active) == FW_PARAM_UNKNOWN);
+    TH_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 255, 255, 0xFFFFFFFFu, &active) == FW_PARAM_UNKNOWN);
+    TH_CHECK(active == 0u, "active %u", active);
+    TH_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 3, FW_PARAM_P, 1, &active) == FW_PARAM_BAD_JOINT);
+    TH_CHECK(fw_ctrl_get_param(&r.cfg, &r.c, 0, FW_PARAM_COUNT, &active) == FW_PARAM_UNKNOWN);
 }

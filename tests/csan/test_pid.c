@@ -12,7 +12,7 @@
 void test_pid_extremes(void)
 {
     static const int32_t gains[] = {0, 1, 65536, FW_GAIN_MAX_Q16 / 2, FW_GAIN_MAX_Q16};
-    static const int32_t efforts[] = {1, 65536, RIG_Q(3000.0, 16), RIG_Q(30000.0, 16), INT32_MAX};
+    static const int32_t efforts[] = {1, 65536, TH_Q(3000.0, 16), TH_Q(30000.0, 16), INT32_MAX};
     static const uint32_t rates[] = {1, 10, 1000, 20000, 1000000};
     static const int32_t alphas[] = {1, 655, 65535, 65536};
     for (unsigned g = 0; g < sizeof gains / sizeof gains[0]; g++) {
@@ -33,13 +33,13 @@ void test_pid_extremes(void)
                             const int32_t pos = csan_edge_i32[(k * 7 + 3) % CSAN_N_EDGE];
                             const int32_t ff = csan_edge_i32[(k * 3 + 1) % CSAN_N_EDGE];
                             const int32_t tau = fw_pid_step(&cfg, &st, sp, pos, ff, rates[rr]);
-                            RIG_CHECK(tau >= -cfg.effort_nm_q16 && tau <= cfg.effort_nm_q16);
+                            TH_CHECK(tau >= -cfg.effort_nm_q16 && tau <= cfg.effort_nm_q16);
                         }
                     }
                 }
             }
         }
     }
-    RIG_CHECK(fw_pid_alpha_q16(0, 1000) == 65536 && fw_pid_alpha_q16(5, 0) == 65536);
-    RIG_CHECK(fw_pid_alpha_q16(UINT32_MAX, 1) > 0 && fw_pid_alpha_q16(1, UINT32_MAX) >= 0);
+    TH_CHECK(fw_pid_alpha_q16(0, 1000) == 65536 && fw_pid_alpha_q16(5, 0) == 65536);
+    TH_CHECK(fw_pid_alpha_q16(UINT32_MAX, 1) > 0 && fw_pid_alpha_q16(1, UINT32_MAX) >= 0);
 }

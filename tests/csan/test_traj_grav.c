@@ -21,7 +21,7 @@ void test_traj_and_grav_extremes(void)
         for (unsigned v = 0; v < 5u; v++) {
             static const int32_t vmax[5] = {INT32_MIN, 0, 1, 65536, INT32_MAX};
             const uint32_t n = fw_traj_ticks_for(q0, q1, vmax[v], vmax[v], 7, 1000000);
-            RIG_CHECK(n >= 7u);
+            TH_CHECK(n >= 7u);
             (void)fw_traj_ticks_for(q0, q1, vmax[v], 1, UINT32_MAX, 1);
         }
         for (unsigned t = 0; t < sizeof ticks / sizeof ticks[0]; t++) {
@@ -33,15 +33,15 @@ void test_traj_and_grav_extremes(void)
                 for (int j = 0; j < 3; j++) {
                     const int32_t lo = q0[j] < q1[j] ? q0[j] : q1[j];
                     const int32_t hi = q0[j] < q1[j] ? q1[j] : q0[j];
-                    RIG_CHECK(q[j] >= lo && q[j] <= hi);
+                    TH_CHECK(q[j] >= lo && q[j] <= hi);
                 }
-                RIG_CHECK(moving || (q[0] == q1[0] && q[1] == q1[1] && q[2] == q1[2]));
+                TH_CHECK(moving || (q[0] == q1[0] && q[1] == q1[1] && q[2] == q1[2]));
             }
             tr.elapsed = ticks[t] > 0u ? ticks[t] - 1u : 0u;  /* the last sample */
             (void)fw_traj_sample(&tr, q);
         }
         fw_ctrl_cfg_t c;
-        rig_cfg_default(&c, false, 1);
+        th_cfg_default(&c, false, 1);
         fw_grav_cfg_t g = c.params.grav;
         int32_t tau[3];
         fw_grav_torque(&g, &c.kin, q0, tau);
@@ -52,6 +52,6 @@ void test_traj_and_grav_extremes(void)
         g.m_casing_kg_q16 = (int32_t)100 << 16;
         c.kin.l_m_q24[1] = c.kin.l_m_q24[2] = 8 * FW_Q24_ONE;
         fw_grav_torque(&g, &c.kin, q1, tau);
-        RIG_CHECK(tau[0] == 0);
+        TH_CHECK(tau[0] == 0);
     }
 }

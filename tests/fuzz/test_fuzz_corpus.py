@@ -1,5 +1,5 @@
 """The libFuzzer harnesses (fuzz/fuzz_ctrl.c, fuzz/fuzz_pycan_msgpack.c, on
-the test rig tests/rig) replay their checked-in seed corpus (fuzz/corpus/)
+the C test harness, tests/harness) replay their checked-in seed corpus (fuzz/corpus/)
 in every `make test`, so a regression in the frame handler or the msgpack
 codec shows up without a fuzzing run; `make fuzz` (CI: 60 s per harness)
 searches beyond the seeds.

@@ -1,7 +1,7 @@
 """The core's host unit tests under -fsanitize=address,undefined
 -fno-sanitize-recover=all: build/csan/test_core_sanitized (the runner
-tests/csan/run.c and a suite per subject, tests/csan/test_*.c, on the test rig
-tests/rig, over the core's sanitised variant), built by `make test` before
+tests/csan/run.c and a suite per subject, tests/csan/test_*.c, on the C test harness
+tests/harness, over the core's sanitised variant), built by `make test` before
 pytest starts (make sanitize-test).
 
 Pass criteria: the program runs to its end ("1..N") with no sanitizer report

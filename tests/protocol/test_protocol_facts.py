@@ -57,25 +57,25 @@ def test_effort_ceiling_is_the_torque_signal_range():
     assert c_define("params.h", "FW_EFFORT_MAX_NM") == math.floor(top)
 
 
-def rig_define(name: str) -> float:
-    text = (ROOT / "tests" / "rig" / "rig.h").read_text()
+def harness_define(name: str) -> float:
+    text = (ROOT / "tests" / "harness" / "harness.h").read_text()
     m = re.search(rf"#define {name}\s+\(?(-?[\d.]+)\)?", text)
-    assert m, f"#define {name} not found in tests/rig/rig.h"
+    assert m, f"#define {name} not found in tests/harness/harness.h"
     return float(m.group(1))
 
 
-def test_the_c_test_rig_uses_the_wire_scales():
-    """tests/rig (the C test programs' frames) converts with the DBC's scales
+def test_the_c_test_harness_uses_the_wire_scales():
+    """tests/harness (the C test programs' frames) converts with the DBC's scales
     and clamps to its signal ranges."""
     for j in range(3):
         enc = signal("ENCODER_FEEDBACK", f"ENC_Q{j}")
-        assert enc.scale == 2.0 ** -(28 - rig_define("RIG_ENC_SHIFT"))   # from Q28 rad
-        assert (rig_define("RIG_ENC_MIN_RAD_Q16"), rig_define("RIG_ENC_MAX_RAD_Q16")) == \
+        assert enc.scale == 2.0 ** -(28 - harness_define("TH_ENC_SHIFT"))   # from Q28 rad
+        assert (harness_define("TH_ENC_MIN_RAD_Q16"), harness_define("TH_ENC_MAX_RAD_Q16")) == \
             (-(2 ** (enc.length - 1)), 2 ** (enc.length - 1) - 1)
         assert signal("JOINT_TARGET", f"JT_Q{j}").scale == enc.scale
-        assert signal("TORQUE_SETPOINT", f"TQ_TAU{j}").scale * rig_define("RIG_TORQUE_PER_NM") == 1
+        assert signal("TORQUE_SETPOINT", f"TQ_TAU{j}").scale * harness_define("TH_TORQUE_PER_NM") == 1
     for axis in "XYZ":
-        assert math.isclose(signal("CART_GOAL", f"GOAL_{axis}").scale * rig_define("RIG_GOAL_PER_M"), 1)
+        assert math.isclose(signal("CART_GOAL", f"GOAL_{axis}").scale * harness_define("TH_GOAL_PER_M"), 1)
 
 
 # ---- no private copies --------------------------------------------------------
@@ -85,11 +85,11 @@ OWN_MASK = re.compile(r"#define\s+\w*NODE_MASK\s+0x|#define\s+\w*TICK_MOD\s+\d")
 
 @pytest.mark.parametrize("path", sorted(
     [*(ROOT / "fuzz").glob("*.c"), *(ROOT / "tests" / "csan").glob("*.[ch]"),
-     *(ROOT / "tests" / "rig").glob("*.[ch]"), *(ROOT / "bench").glob("*.c"),
+     *(ROOT / "tests" / "harness").glob("*.[ch]"), *(ROOT / "bench").glob("*.c"),
      *(ROOT / "firmware" / "core" / "src").glob("*.c"),
      *(ROOT / "firmware" / "port" / "linux").glob("*.c")]), ids=lambda p: p.name)
 def test_c_outside_the_core_header_defines_no_node_mask(path: Path):
-    """The fuzzer, the sanitised tests, their test rig, the benchmarks and the
+    """The fuzzer, the sanitised tests, their test harness, the benchmarks and the
     core's own sources use fw/ctrl.h's FW_NODE_MASK / FW_ENC_TICK_MOD, never
     their own."""
     assert not OWN_MASK.search(path.read_text()), f"{path.relative_to(ROOT)} defines its own"

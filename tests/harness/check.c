@@ -1,5 +1,5 @@
-/* rig/check.c: RIG_CHECK's counts and failure reports (rig/check.h). */
-#include "rig/check.h"
+/* harness/check.c: TH_CHECK's counts and failure reports (harness/check.h). */
+#include "harness/check.h"
 
 #include <stdarg.h>
 #include <stdio.h>
@@ -8,17 +8,17 @@
 static bool g_keep_going;
 static unsigned long g_made, g_failed;
 
-void rig_check_keep_going(void) { g_keep_going = true; }
-unsigned long rig_check_made(void) { return g_made; }
-unsigned long rig_check_failures(void) { return g_failed; }
+void th_check_keep_going(void) { g_keep_going = true; }
+unsigned long th_check_made(void) { return g_made; }
+unsigned long th_check_failures(void) { return g_failed; }
 
-bool rig_check_tally_(bool ok)
+bool th_check_tally_(bool ok)
 {
     g_made++;
     return ok;
 }
 
-/* The length of the condition in RIG_CHECK's arguments as written: up to
+/* The length of the condition in TH_CHECK's arguments as written: up to
  * the first comma outside parentheses, brackets, braces and literals. */
 static int cond_length(const char *text)
 {
@@ -59,12 +59,12 @@ static void done(FILE *to)
     }
 }
 
-void rig_check_failed_(const char *file, int line, const char *text)
+void th_check_failed_(const char *file, int line, const char *text)
 {
     done(report(file, line, text));
 }
 
-void rig_check_failed_values_(const char *file, int line, const char *text, const char *fmt, ...)
+void th_check_failed_values_(const char *file, int line, const char *text, const char *fmt, ...)
 {
     FILE *to = report(file, line, text);
     va_list ap;
