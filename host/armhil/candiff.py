@@ -54,7 +54,13 @@ class Divergence:
         if self.signal is None:
             return (f"tick {self.tick}, frame {self.index}: {self.message}: A {self.a}, B {self.b}")
         return (f"tick {self.tick}, frame {self.index}: {self.message}.{self.signal}: "
-                f"A {self.a!r}, B {self.b!r}")
+                f"A {_num(self.a)}, B {_num(self.b)}")
+
+
+def _num(v) -> str:
+    """A decoded value as a person reads it (10 significant digits: the DBC's
+    scales make 8.2 arrive as 8.200000000000001)."""
+    return f"{v:.10g}" if isinstance(v, float) else str(v)
 
 
 @dataclass

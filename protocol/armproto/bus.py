@@ -62,6 +62,8 @@ def open_bus(interface: str | None = None, channel: str | None = None,
         raise ArmhilError(f"cannot open {interface} bus on {channel}: {e}") from None
     if interface in ("udp_multicast", "socketcan"):
         enlarge_rx_buffer(bus)
+    if interface == "udp_multicast":
+        own_group_only(bus)
     if interface == "udp_multicast" and kwargs.get("can_filters"):
         attach_id_filter(bus, kwargs["can_filters"])
     return bus
@@ -210,6 +212,22 @@ def enlarge_rx_buffer(bus: can.BusABC, size: int = 8 << 20):
         sock.setsockopt(socket.SOL_SOCKET, 33, size)  # SO_RCVBUFFORCE (needs CAP_NET_ADMIN)
     except OSError:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+
+
+#: Linux's IP_MULTICAST_ALL (socket.IP_MULTICAST_ALL where Python defines it).
+IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)
+
+
+def own_group_only(bus: can.BusABC) -> None:
+    """python-can binds its udp_multicast socket to ("", port): with Linux's
+    default IP_MULTICAST_ALL the socket then receives every group that any
+    socket of this network namespace joined on that port, so two buses on
+    different groups (two stacks, two rigs, two tests) would hear each
+    other. Off, a socket gets only the groups it joined itself, as the
+    firmware's does (can_udpmc.c)."""
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    if sock is not None and sock.family == socket.AF_INET:
+        sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
 
 
 def link_spec(interface: str, channel: str, port: int | None = None) -> str:

@@ -1,3 +1,3 @@
-# file: firmware/core/src/pid.c
-# One constant changed: the torque's Q44 -> Q16 rounding adds a quarter LSB, not a half.
-s/^    return (int32_t)((out + ((int64_t)1 << 27)) >> 28);$/    return (int32_t)((out + ((int64_t)1 << 26)) >> 28);/
+# file: firmware/core/src/proto.c
+# One constant changed: the torque's rounding to the wire's 0.1 N*m, at three quarters of a step, not half.
+s/^    const int64_t v = ((int64_t)nm_q16 \* 10 + (nm_q16 >= 0 ? 32768 : -32768)) \/ 65536;$/    const int64_t v = ((int64_t)nm_q16 * 10 + (nm_q16 >= 0 ? 16384 : -16384)) \/ 65536;/

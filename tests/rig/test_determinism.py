@@ -24,7 +24,7 @@ def run_once(out: str) -> dict:
         rig.enable()
         g = rig.goal(1.2, 0.5, 1.4)
         rig.run(seconds=0.2)
-        rig.set_param("kd", 900.0, joint=1)
+        rig.set_param("d", 900.0, joint=1)
         rig.wait_goal(g)
         rig.estop()
         rig.run(ticks=50)

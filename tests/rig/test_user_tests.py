@@ -54,7 +54,7 @@ def test_a_users_folder_runs_with_plain_pytest_and_writes_junit(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     cases = ET.parse(junit).getroot().iter("testcase")
     names = sorted(c.get("name") for c in cases)
-    assert names == ["coursework_path_30kg", "test_estop_stops_the_arm_within_one_tick"], names
+    assert names == ["path_30kg", "test_estop_stops_the_arm_within_one_tick"], names
 
 
 @pytest.mark.parametrize("mutant, names", [
@@ -66,7 +66,7 @@ def test_it_fails_naming_tick_and_signal_on_a_broken_firmware(tmp_path, mutant, 
     out = r.stdout + r.stderr
     assert r.returncode == 1, out
     test, signal = names
-    assert f"FAILED my_tests/test_estop.py::{test}" in out, out
+    assert re.search(rf"FAILED \S*test_estop.py::{test}", out), out
     assert re.search(signal + r"\d = -?[\d.]+ N\*m at tick \d+", out), out
 
 
