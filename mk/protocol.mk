@@ -1,6 +1,6 @@
 # mk/protocol.mk: the protocol's document and its bus load, from the DBC.
 #   make protocol-doc   rewrite dbc/PROTOCOL.md from dbc/arm.dbc (check it in;
-#                       tests/host/test_protocol_doc.py fails while it is stale)
+#                       tests/protocol/test_protocol_doc.py fails while it is stale)
 #   make busload        computed worst-case bus load of the DBC's cyclic messages,
 #                       failing above the 40 % budget
 .PHONY: protocol-doc busload

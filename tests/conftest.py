@@ -25,6 +25,16 @@ def libfwcore():
     return ctypes.CDLL(str(path))
 
 
+@pytest.fixture(scope="session")
+def fwcore_lib():
+    """The core library as armhil.fwcore loads it; `make test` builds it first."""
+    if not (BUILD / "libfwcore.so").exists():
+        pytest.fail("build/libfwcore.so missing: run the tests through `make test`")
+    from armhil import fwcore
+
+    return fwcore.lib()
+
+
 @pytest.fixture
 def bus_channel():
     """A fresh multicast group per test, so tests cannot hear each other."""

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import reference as ref
+from helpers import reference as ref
 from armhil import ROOT, fwcore
 from armhil.fwcore import Branch, Reason, Robot
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-import reference as ref
+from helpers import reference as ref
 from armhil import fwcore
 from armhil.fwcore import Branch, Reason, Robot
 

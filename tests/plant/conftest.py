@@ -8,7 +8,7 @@ import pytest
 
 from armproto import ArmhilError, config
 from armproto import bus as armbus
-from plant_fakes import netns_isolated
+from helpers.plant_fakes import netns_isolated
 
 
 @pytest.fixture(scope="session")

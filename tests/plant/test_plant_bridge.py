@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
-from plant_fakes import NODE, TAU, FakeFirmware
-from plant_model import fk
+from helpers.plant_fakes import NODE, TAU, FakeFirmware
+from helpers.plant_model import fk
 from sim_bridge.loop import run_bridge
 from sim_bridge.plant import Plant
 

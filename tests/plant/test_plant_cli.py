@@ -12,7 +12,7 @@ import time
 import pytest
 
 from armproto import netguard
-from plant_fakes import FakeFirmware, netns_isolated
+from helpers.plant_fakes import FakeFirmware, netns_isolated
 
 
 def plant_cmd(bus_factory, *extra):

@@ -10,7 +10,7 @@ import can
 import numpy as np
 import pytest
 
-from plant_fakes import NODE, TAU, FakeFirmware
+from helpers.plant_fakes import NODE, TAU, FakeFirmware
 from armproto.ticks import TickClock
 from sim_bridge.loop import run_bridge
 from sim_bridge.faults import FaultCounters, FaultSpec, FaultyBus

@@ -19,7 +19,7 @@ import time
 import numpy as np
 import pytest
 
-from plant_fakes import NODE, FakeFirmware
+from helpers.plant_fakes import NODE, FakeFirmware
 from sim_bridge.loop import run_bridge
 from sim_bridge.plant import Plant
 
@@ -118,7 +118,7 @@ def test_both_ports_run_the_same_lockstep(robot_cfg, bus_factory, own_socket):
 
 
 def bridge_tau():
-    from plant_fakes import TAU
+    from helpers.plant_fakes import TAU
     return TAU
 
 

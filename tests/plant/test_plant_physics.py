@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from plant_model import arm, fk, gravity_torque, izz_joint0
+from helpers.plant_model import arm, fk, gravity_torque, izz_joint0
 from sim_bridge import PlantError
 from sim_bridge.plant import Plant
 from sim_bridge.urdf import ArmParams, urdf_text

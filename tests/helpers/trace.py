@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 import warnings
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import can
@@ -14,6 +15,22 @@ import numpy as np
 from armproto.dbc import NODE_MASK, db
 
 ROOT = Path(__file__).resolve().parents[2]
+
+# the traced run (tests/host/conftest.py, traced_run)
+GOALS = ((1.2, 0.5, 1.4), (3.0, 1.0, 1.0), (0.5, -1.0, 1.8))   # the middle one is unreachable
+GAIN = (1, "p", 2000.0)
+
+
+@dataclass
+class TracedRun:
+    rrd: Path
+    canlog: Path
+    tracer: object
+    counter: object
+    node: int
+    interface: str
+    channel: str
+    events: list
 
 
 def rerun_bin() -> str:

@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from trace_helpers import ROOT
+from helpers import ROOT
 
 ARMCTL = [sys.executable, "-m", "armctl.main"]
 NEW = ("trace", "log", "replay", "monitor")

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 NS = ROOT / "scripts" / "armhil-ns"
 PY = sys.executable
 ARMCTL = [PY, "-m", "armctl.main"]
-BUS_STATS = [PY, str(ROOT / "tests" / "run" / "bus_stats.py")]
+BUS_STATS = [PY, str(ROOT / "tests" / "helpers" / "bus_stats.py")]
 
 
 class MakeRun:

@@ -19,7 +19,7 @@ from armhil.canlog import Tap
 from armhil.client import send_goal
 from armhil.trace import Tracer
 from armhil.trace_sinks import free_port, grpc_url, wait_listening
-from trace_helpers import read_rrd, rerun_bin, series
+from helpers.trace import read_rrd, rerun_bin, series
 
 
 def test_live_trace_reaches_a_grpc_sink_while_the_run_goes_on(make_stack, tmp_path):

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-import reference as ref
+from helpers import reference as ref
 from armctl import kin as kin_cli
 from armctl.common import Parser
 

@@ -1,8 +1,8 @@
 """A listener on a running stack's bus: what the arm did for S seconds of
 wall time, measured from the frames (python-can + the DBC), as JSON.
 
-    python tests/run/bus_stats.py --ticks 10000 [--node 1]   (simulated ticks)
-    python tests/run/bus_stats.py --seconds 10 [--node 1]   (wall seconds)
+    python tests/helpers/bus_stats.py --ticks 10000 [--node 1]   (simulated ticks)
+    python tests/helpers/bus_stats.py --seconds 10 [--node 1]   (wall seconds)
 
 Run it on the stack's bus (scripts/armhil-ns exec --run NAME -- ...).
 """

@@ -16,9 +16,7 @@ import pytest
 
 from armproto.bus import open_bus
 from armproto.dbc import encode
-from trace_helpers import ROOT, decoded, log_frames, read_rrd, series
-
-from conftest import GAIN, GOALS
+from helpers.trace import GAIN, GOALS, ROOT, decoded, log_frames, read_rrd, series
 
 ARMCTL = [sys.executable, "-m", "armctl.main"]
 

@@ -16,7 +16,7 @@ import pytest
 from armproto import config
 from armproto.dbc import codes
 from armhil.client import joint_target_frame, read_status, send_command, set_param
-from scripted_plant import HOME, FakePlant, start_firmware, stopped, torque
+from helpers.scripted_plant import HOME, FakePlant, start_firmware, stopped, torque
 
 FAULT = codes("FW_STATUS", "FS_FAULT")
 RATES = config.rates()

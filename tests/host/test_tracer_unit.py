@@ -11,7 +11,7 @@ from armproto.dbc import db, encode
 from armhil.columns import decode_columns
 from armhil.trace import Tracer
 from armhil.trace_sinks import check_connect_url
-from trace_helpers import read_rrd, series
+from helpers.trace import read_rrd, series
 
 COLUMN_MESSAGES = ("ENCODER_FEEDBACK", "SETPOINT_TRACE", "TORQUE_SETPOINT", "PLANT_EE", "GOAL_STATUS",
                    "PARAM_ACK", "FW_STATUS", "CART_GOAL")

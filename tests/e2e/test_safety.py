@@ -16,7 +16,7 @@ from armhil.client import (GoalWaiter, goal_frame, joint_target_frame, read_coun
 from armproto.dbc import decode, encode
 from armproto.dbc import frames as protocol_frames
 from armproto.ticks import TickClock
-from scripted_plant import FakePlant, bare_firmware  # noqa: F401  (a fixture)
+from helpers.scripted_plant import FakePlant
 
 
 def channel():

@@ -5,25 +5,10 @@ what the bus carried)."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import pytest
 
-GOALS = ((1.2, 0.5, 1.4), (3.0, 1.0, 1.0), (0.5, -1.0, 1.8))   # the middle one is unreachable
-GAIN = (1, "p", 2000.0)
-
-
-@dataclass
-class TracedRun:
-    rrd: Path
-    canlog: Path
-    tracer: object
-    counter: object
-    node: int
-    interface: str
-    channel: str
-    events: list
+from helpers.trace import GAIN, GOALS, TracedRun
 
 
 @pytest.fixture
@@ -34,7 +19,7 @@ def traced_run(bus_channel, make_stack, tmp_path):
     from armhil.canlog import CanLog, Tap
     from armhil.client import send_goal, set_param
     from armhil.trace import Tracer
-    from trace_helpers import Counter
+    from helpers.trace import Counter
 
     interface, channel = bus_channel
     node = 1

@@ -7,9 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from armproto.ticks import DT_S
-from trace_helpers import blueprint_count, decoded, log_frames, read_rrd, series, verify
-
-from conftest import GAIN
+from helpers.trace import GAIN, blueprint_count, decoded, log_frames, read_rrd, series, verify
 
 SERIES = {"measured": ("ENCODER_FEEDBACK", "ENC_Q"), "set_point": ("SETPOINT_TRACE", "SP_Q"),
           "torque": ("TORQUE_SETPOINT", "TQ_TAU")}

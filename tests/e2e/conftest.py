@@ -1,4 +1,6 @@
-"""Fixtures of the make-run tests (helpers in makerun.py)."""
+"""Fixtures of the end-to-end tests: make run (tests/helpers/makerun.py), CPU-bound
+processes beside it, the firmware with the test as its plant
+(tests/helpers/scripted_plant.py)."""
 
 from __future__ import annotations
 
@@ -6,7 +8,8 @@ import subprocess
 
 import pytest
 
-from makerun import MakeRun
+from helpers.makerun import MakeRun
+from helpers.scripted_plant import start_firmware
 
 
 @pytest.fixture
@@ -39,3 +42,16 @@ def busy_loops():
     for p in procs:
         p.kill()
         p.wait()
+
+
+@pytest.fixture
+def bare_firmware(bus_channel, tmp_path):
+    """The firmware in lockstep with the test as its plant."""
+    interface, _ = bus_channel
+    p, bus = start_firmware(interface, tmp_path)
+    try:
+        yield bus
+    finally:
+        p.terminate()
+        p.wait(10)
+        bus.shutdown()

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from armproto import config
-from makerun import ARMCTL, BUS_STATS, NS, ROOT
+from helpers.makerun import ARMCTL, BUS_STATS, NS, ROOT
 
 FIGURES = ROOT / "build" / "test-figures"
 HOLD_TICKS = 10_000          # 10 s of simulated time at 1 kHz

@@ -9,8 +9,6 @@ import random
 import subprocess
 import time
 
-import pytest
-
 from armproto import config
 from armproto.bus import link_spec, open_bus
 from armproto.dbc import decode, encode
@@ -30,19 +28,6 @@ def start_firmware(interface, tmp_path, extra=(), lockstep=True):
     log = open(tmp_path / "fw.log", "w")
     p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
     return p, open_bus(interface, ch)
-
-
-@pytest.fixture
-def bare_firmware(bus_channel, tmp_path):
-    """The firmware in lockstep with the test as its plant."""
-    interface, _ = bus_channel
-    p, bus = start_firmware(interface, tmp_path)
-    try:
-        yield bus
-    finally:
-        p.terminate()
-        p.wait(10)
-        bus.shutdown()
 
 
 def enc(tick, q=HOME):
