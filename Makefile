@@ -21,6 +21,7 @@
 #   mk/vcan.mk      test-vcan
 #   mk/screenshot.mk  screenshot (a recording in the Rerun web viewer, headless)
 #   mk/mutants.mk   mutants (deliberately broken firmware builds the tests must catch)
+#   mk/coverage.mk  coverage (the scenarios on a gcov build: lines, branches, states, faults)
 PY       ?= python3
 VENV     := .venv
 BIN      := $(VENV)/bin
@@ -61,7 +62,8 @@ $(STAMP): pyproject.toml
 firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so
 
 include mk/gen.mk mk/core.mk mk/port.mk mk/test.mk mk/checks.mk mk/fuzz.mk mk/bench.mk \
-        mk/protocol.mk mk/vcan.mk mk/screenshot.mk mk/mutants.mk
+        mk/protocol.mk mk/vcan.mk mk/screenshot.mk mk/mutants.mk \
+        mk/coverage.mk
 
 test: all test-builds
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q

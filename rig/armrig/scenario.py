@@ -48,7 +48,7 @@ Expectations (check = ...):
   path          action (a path's label), within_mm   reachable reached, unreachable rejected
   no_fault      [from, to]                  ticks or labels
   fault         name, within_ticks, [after]
-  torque_zero   after, within_ticks
+  torque_zero   after, within_ticks, [to]
   bounded       signal, limit, [from, to]
   state         state                       at the end
   counter       name, at_least, [since]     FW_COUNTERS, rise since an action
@@ -102,7 +102,7 @@ CHECKS: dict[str, tuple[set[str], set[str]]] = {
     "path": ({"action", "within_mm"}, set()),
     "no_fault": (set(), {"from", "to"}),
     "fault": ({"name", "within_ticks"}, {"after"}),
-    "torque_zero": ({"after", "within_ticks"}, set()),
+    "torque_zero": ({"after", "within_ticks"}, {"to"}),
     "bounded": ({"signal", "limit"}, {"from", "to"}),
     "state": ({"state"}, set()),
     "counter": ({"name", "at_least"}, {"since"}),
@@ -489,7 +489,8 @@ def _check(rig: Rig, e: dict, res: Result) -> None:
     elif kind == "fault":
         expect.fault(rig, str(e["name"]), int(e["within_ticks"]), _tick_of(res, e.get("after", 0)))
     elif kind == "torque_zero":
-        expect.torque_zero_within(rig, _tick_of(res, e["after"]), int(e["within_ticks"]))
+        expect.torque_zero_within(rig, _tick_of(res, e["after"]), int(e["within_ticks"]),
+                                  _tick_of(res, e["to"]) if "to" in e else None)
     elif kind == "bounded":
         expect.bounded(rig, e["signal"], float(e["limit"]), _tick_of(res, e.get("from", 0)),
                        _tick_of(res, e["to"]) if "to" in e else None)

@@ -1,0 +1,117 @@
+"""What the scenario runs reached of the firmware's state machine and fault
+codes, read from their CAN logs (`armctl scenario run --record DIR`), as
+`make coverage` prints it beside gcovr's line and branch coverage.
+
+    python scripts/coverage_report.py build/coverage/runs [--json OUT]
+
+States are read from every frame that carries one (FW_STATUS at each
+heartbeat, COMMAND_ACK, new GOAL_STATUS events), so a state that lasted less
+than a heartbeat and answered nothing is missed (a run enabled at once never
+shows its IDLE after BOOT): the figures are what the bus showed. The transitions the firmware can make are fw/ctrl.h's state
+machine (LEGAL below, restated from that header and checked against what the
+runs show: an observed transition outside it is reported as an error). The
+fault codes are the DBC's FS_FAULT value table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from armproto.dbc import decode_fields, names
+from armrig.record import Recording
+
+#: fw/ctrl.h: BOOT -> IDLE (first encoder frame) -> ENABLED (ENABLE) -> IDLE
+#: (DISABLE); any -> ESTOP; ENABLED -> FAULT; FAULT/ESTOP -> IDLE (CLEAR_FAULT),
+#: or BOOT if no encoder frame was ever seen.
+LEGAL = {("BOOT", "IDLE"), ("IDLE", "ENABLED"), ("ENABLED", "IDLE"), ("ENABLED", "FAULT"),
+         ("FAULT", "IDLE"), ("ESTOP", "IDLE"), ("FAULT", "BOOT"), ("ESTOP", "BOOT"),
+         *((s, "ESTOP") for s in ("BOOT", "IDLE", "ENABLED", "FAULT"))}
+
+
+def states_and_faults(rec: Recording) -> tuple[list[str], set[str]]:
+    """The run's sequence of states (consecutive repeats merged) and the faults named."""
+    state_names = names("FW_STATUS", "FS_STATE")
+    fault_names = names("FW_STATUS", "FS_FAULT")
+    seq: list[str] = []
+    faults: set[str] = set()
+    last_goal: dict[int, int] = {}
+    for _, fid, data in rec.frames():
+        d = decode_fields(fid, data, rec.node)
+        if d is None:
+            continue
+        name, s = d
+        state = fault = None
+        if name == "FW_STATUS":
+            state, fault = s["FS_STATE"], s["FS_FAULT"]
+        elif name == "COMMAND_ACK":
+            state = s["CA_STATE"]
+        elif name == "GOAL_STATUS":
+            key = int(s["GS_GOAL_ID"])
+            if last_goal.get(key) == int(s["GS_STATUS"]):
+                continue                         # the heartbeat's repeat of an old status
+            last_goal[key] = int(s["GS_STATUS"])
+            state, fault = s["GS_STATE"], s["GS_FAULT"]
+        if state is not None:
+            st = state_names.get(int(state), f"STATE_{int(state)}")
+            if not seq or st != seq[-1]:
+                seq.append(st)
+        if fault:
+            faults.add(fault_names.get(int(fault), f"FAULT_{int(fault)}"))
+    return seq, faults
+
+
+def report(runs: Path) -> dict:
+    seen: dict[tuple[str, str], list[str]] = {}
+    faults: dict[str, list[str]] = {}
+    for d in sorted(p for p in runs.iterdir() if (p / "can.log").exists()):
+        seq, fs = states_and_faults(Recording.load(d))
+        for a, b in zip(seq, seq[1:]):
+            seen.setdefault((a, b), []).append(d.name)
+        for f in fs:
+            faults.setdefault(f, []).append(d.name)
+    all_faults = [v for k, v in sorted(names("FW_STATUS", "FS_FAULT").items()) if k != 0]
+    return {
+        "runs": sorted(p.name for p in runs.iterdir() if (p / "can.log").exists()),
+        "transitions_reached": {f"{a}->{b}": sorted(set(v)) for (a, b), v in sorted(seen.items())
+                                if (a, b) in LEGAL},
+        "transitions_never": sorted(f"{a}->{b}" for a, b in LEGAL - set(seen)),
+        "transitions_illegal": {f"{a}->{b}": sorted(set(v)) for (a, b), v in sorted(seen.items())
+                                if (a, b) not in LEGAL},
+        "faults_reached": {f: sorted(set(v)) for f, v in sorted(faults.items())},
+        "faults_never": [f for f in all_faults if f not in faults],
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="scripts/coverage_report.py", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", type=Path, help="the folder of `armctl scenario run --record`")
+    ap.add_argument("--json", type=Path, help="also write the report here")
+    args = ap.parse_args(argv)
+    if not args.runs.is_dir():
+        print(f"coverage_report: {args.runs}: no such folder", file=sys.stderr)
+        return 2
+    r = report(args.runs)
+    if not r["runs"]:
+        print(f"coverage_report: {args.runs}: no recorded runs (can.log)", file=sys.stderr)
+        return 2
+    legal = len(LEGAL)
+    print(f"state transitions: {len(r['transitions_reached'])} of {legal} reached in {len(r['runs'])} runs"
+          + (f"; never: {', '.join(r['transitions_never'])}" if r["transitions_never"] else ""))
+    n_faults = len(r["faults_reached"]) + len(r["faults_never"])
+    print(f"fault codes: {len(r['faults_reached'])} of {n_faults} reached"
+          + (f"; never: {', '.join(r['faults_never'])}" if r["faults_never"] else ""))
+    if args.json:
+        args.json.write_text(json.dumps(r, indent=2) + "\n")
+    if r["transitions_illegal"]:
+        print(f"ERROR: transitions outside fw/ctrl.h's state machine: {r['transitions_illegal']}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
