@@ -20,6 +20,8 @@
 #   mk/protocol.mk  protocol-doc, busload
 #   mk/vcan.mk      test-vcan
 #   mk/screenshot.mk  screenshot (a recording in the Rerun web viewer, headless)
+#   mk/m4.mk        m4, m4-test-builds: the core on a bare-metal Cortex-M4
+#                   image under QEMU (firmware/port/m4)
 PY       ?= python3
 VENV     := .venv
 BIN      := $(VENV)/bin
@@ -60,7 +62,7 @@ $(STAMP): pyproject.toml
 firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so
 
 include mk/gen.mk mk/core.mk mk/port.mk mk/test.mk mk/checks.mk mk/fuzz.mk mk/bench.mk \
-        mk/protocol.mk mk/vcan.mk mk/screenshot.mk
+        mk/protocol.mk mk/vcan.mk mk/screenshot.mk mk/m4.mk
 
 test: all test-builds
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q

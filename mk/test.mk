@@ -19,6 +19,7 @@ have = $(shell command -v $(firstword $(1)) 2>/dev/null)
 test-builds: ctrl-testhook port-probes sanitize-test bench-bins \
              $(if $(call have,$(ARM_CC)),$(BUILD)/arm/arm_kin_check) \
              $(if $(call have,$(FUZZ_CC)),fuzz-build)
+test-builds: $(if $(CI)$(call have,$(ARM_CC)),m4-test-builds)
 
 ctrl-testhook: $(BUILD)/libctrl_testhook.so
 $(BUILD)/libctrl_testhook.so: fuzz/ctrl_testhook.c $(BUILD)/libfwcore.so

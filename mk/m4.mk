@@ -1,0 +1,66 @@
+# mk/m4.mk: the firmware core on a bare-metal Cortex-M4 under QEMU
+# (firmware/port/m4, QEMU's mps2-an386 with the memory of an STM32F405).
+#   make m4              build/m4/armfw-m4.elf: the port's sources and the
+#                        core's Cortex-M4 variant (build/arm/libfwcore.a,
+#                        mk/core.mk), no heap, no float; prints its size
+#                        (build/m4/armfw-m4.size) and writes -fstack-usage
+#                        figures (build/m4/obj/*.su for the port,
+#                        build/m4/su/*.su for the core) and a map file
+#   make m4-test-builds  the image, the host build of the port's hardware-free
+#                        modules for ctypes (build/m4/libfwm4_host.so: the
+#                        SLCAN codec and the boot records, over
+#                        build/libfwcore.so) and the check that
+#                        qemu-system-arm is installed (build/m4/qemu-version)
+# The Cortex-M4 flags are $(ARM_MCU); mk/core.mk may define it first.
+ARM_MCU  ?= -mcpu=cortex-m4 -mthumb -mfloat-abi=soft
+ARM_SIZE ?= arm-none-eabi-size
+QEMU_ARM ?= qemu-system-arm
+M4_DIR   := firmware/port/m4
+M4_OUT   := $(BUILD)/m4
+M4_ELF   := $(M4_OUT)/armfw-m4.elf
+M4_SRCS  := $(sort $(wildcard $(M4_DIR)/*.c))
+M4_OBJS  := $(M4_SRCS:$(M4_DIR)/%.c=$(M4_OUT)/obj/%.o)
+M4_FLAGS := $(ARM_MCU) -std=c11 -O2 -g $(SECTIONS) -fstack-usage $(WARN) $(DEPFLAGS) \
+            -Ifirmware/core/include -I$(M4_DIR)
+# The modules that build on the host too (no board header).
+M4_HOST_SRCS := $(M4_DIR)/slcan.c $(M4_DIR)/bootrec.c
+
+.PHONY: m4 m4-test-builds
+m4: $(M4_ELF)
+m4-test-builds: $(M4_ELF) $(M4_OUT)/libfwm4_host.so $(M4_OUT)/qemu-version
+
+$(M4_OUT)/obj/%.o: $(M4_DIR)/%.c
+	@mkdir -p $(@D)
+	$(ARM_CC) $(M4_FLAGS) -c $< -o $@
+-include $(wildcard $(M4_OUT)/obj/*.d)
+
+# The port's objects come before the library, so its fw_assert_failed
+# replaces the core's default. newlib's libc only for memcpy/memset/strcmp:
+# without a syscall layer anything that wants _sbrk (malloc) fails to link,
+# and link.ld's ASSERT says why.
+$(M4_ELF): $(M4_OBJS) $(arm_LIB) $(M4_DIR)/link.ld $(M4_OUT)/core-stack-usage
+	$(ARM_CC) $(ARM_MCU) -nostartfiles -nostdlib -T $(M4_DIR)/link.ld -Wl,--gc-sections \
+	    -Wl,--fatal-warnings -Wl,-Map=$(M4_OUT)/armfw-m4.map -o $@ $(M4_OBJS) $(arm_LIB) -lc -lgcc
+	$(ARM_SIZE) $@ | tee $(M4_OUT)/armfw-m4.size
+
+# -fstack-usage figures of the core as linked: its sources compiled once more
+# with the flags of its Cortex-M4 variant (mk/core.mk) plus -fstack-usage,
+# which does not change the code; the objects are only for their .su files.
+$(M4_OUT)/core-stack-usage: $(CORE_SRCS) $(GEN_HDRS)
+	@mkdir -p $(M4_OUT)/su
+	set -e; for src in $(CORE_SRCS); do \
+	    $(ARM_CC) $(ARM_FLAGS) -fstack-usage $(WARN) $(CORE_INC) -c $$src \
+	        -o $(M4_OUT)/su/$$(basename $$src .c).o; done
+	@touch $@
+
+$(M4_OUT)/libfwm4_host.so: $(M4_HOST_SRCS) $(wildcard $(M4_DIR)/*.h) $(BUILD)/libfwcore.so
+	@mkdir -p $(@D)
+	$(CC) -std=c11 $(CFLAGS) $(WARN) -fPIC -shared -Ifirmware/core/include -I$(M4_DIR) -o $@ \
+	    $(M4_HOST_SRCS) -L$(BUILD) -l:libfwcore.so -Wl,-rpath,'$$ORIGIN/..'
+
+# The tests run the image under QEMU: a missing emulator fails the build
+# here, before any test runs, instead of a skip.
+$(M4_OUT)/qemu-version:
+	@mkdir -p $(@D)
+	@command -v $(QEMU_ARM) >/dev/null || { echo "m4: $(QEMU_ARM) is missing (apt-get install qemu-system-arm)"; exit 1; }
+	$(QEMU_ARM) --version | head -n 1 > $@
