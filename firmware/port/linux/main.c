@@ -149,6 +149,7 @@ int main(int argc, char **argv)
     case ARMFW_HELP: armfw_usage(stdout); return 0;
     case ARMFW_DESCRIBE: armfw_describe_json(stdout); return 0;
     case ARMFW_PRINT: armfw_print_config_json(stdout, &cfg); return 0;
+    case ARMFW_PRINT_RECORDS: armfw_print_boot_records(stdout, &cfg); return 0;
     case ARMFW_RUN: break;
     }
     const char *spec = args.can_spec;

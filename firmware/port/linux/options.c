@@ -11,7 +11,7 @@
 
 #include "fw/ctrl.h"
 
-enum { O_CAN = 256, O_ALLOW, O_QUIET, O_HELP, O_DESCRIBE, O_JSON, O_PRINT, O_STATS,
+enum { O_CAN = 256, O_ALLOW, O_QUIET, O_HELP, O_DESCRIBE, O_JSON, O_PRINT, O_STATS, O_RECORDS,
        O_TABLE = 1000, O_NEGATED = 2000 };
 
 #define MAX_OPTIONS 256
@@ -183,6 +183,7 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
         {"describe-config", no_argument, 0, O_DESCRIBE}, {"json", no_argument, 0, O_JSON},
         {"print-config", no_argument, 0, O_PRINT},
         {"stats-json", required_argument, 0, O_STATS},
+        {"print-boot-records", no_argument, 0, O_RECORDS},
     };
     for (unsigned k = 0; k < sizeof port / sizeof port[0]; k++) {
         opts[n++] = port[k];
@@ -233,6 +234,7 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
         case O_JSON: args->json = true; break;
         case O_PRINT: args->action = ARMFW_PRINT; break;
         case O_STATS: args->stats_json = optarg; break;
+        case O_RECORDS: args->action = ARMFW_PRINT_RECORDS; break;
         default:
             fputs("armfw: see armfw --help\n", stderr);
             return 2;
@@ -320,6 +322,7 @@ void armfw_usage(FILE *to)
           "  --quiet                no start-up line\n"
           "  --describe-config      print the option table as JSON (what the launcher reads)\n"
           "  --print-config         print the configuration these options give, as JSON\n"
+          "  --print-boot-records   print it as exact integer records (the M4 image's boot input)\n"
           "  --stats-json FILE      at exit, the run's timing (lateness histogram, misses) as JSON\n"
           "configuration (defaults: configs/*.toml when armfw was built; units and\n"
           "ranges: the firmware core's; V,V,V: one per joint, or one for all):\n", to);
@@ -406,4 +409,28 @@ void armfw_print_config_json(FILE *to, const fw_ctrl_cfg_t *cfg)
         json_values(to, cfg, o, &ri);
     }
     fputs("\n}\n", to);
+}
+
+void armfw_print_boot_records(FILE *to, const fw_ctrl_cfg_t *cfg)
+{
+    for (unsigned id = 0; id < FW_CFG_F_COUNT; id++) {
+        fw_cfg_field_info_t fi;
+        (void)fw_cfg_field_info(id, &fi);
+        for (unsigned e = 0; e < fi.count; e++) {
+            int64_t v = fw_cfg_field_get(cfg, id, e);
+            if (!fi.is_flag) {
+                v = v < fi.min_nano ? fi.min_nano : (v > fi.max_nano ? fi.max_nano : v);
+            }
+            fprintf(to, "F %s %u %lld\n", fi.name, e, (long long)v);
+        }
+    }
+    for (unsigned id = 0; id < FW_PARAM_COUNT; id++) {
+        fw_param_info_t pi;
+        (void)fw_param_info(id, &pi);
+        for (unsigned j = 0; j < (pi.per_joint ? 3u : 1u); j++) {
+            uint32_t v = 0;
+            (void)fw_param_get(&cfg->params, (uint8_t)j, (uint8_t)id, &v);
+            fprintf(to, "P %s %u %lu\n", pi.name, j, (unsigned long)v);
+        }
+    }
 }

@@ -42,7 +42,8 @@ typedef enum {
     ARMFW_RUN,            /* run the controller */
     ARMFW_HELP,           /* --help: usage on stdout */
     ARMFW_DESCRIBE,       /* --describe-config [--json]: the option table */
-    ARMFW_PRINT           /* --print-config: the configuration the options give */
+    ARMFW_PRINT,          /* --print-config: the configuration the options give */
+    ARMFW_PRINT_RECORDS   /* --print-boot-records: the same as exact integer records */
 } armfw_action_t;
 
 typedef struct {
@@ -70,5 +71,14 @@ void armfw_describe_json(FILE *to);
 
 /* The configuration in SI, one JSON member per option: {"rate": [1000], ...}. */
 void armfw_print_config_json(FILE *to, const fw_ctrl_cfg_t *cfg);
+
+/* The configuration as exact integers, for a target without floating point
+ * (the M4 image, firmware/port/m4/bootrec.h, which defines the format): one
+ * line per field element, "F <field> <elem> <nano-SI>", in the field table's
+ * order, then one per parameter and joint, "P <param> <joint> <Q16>", in the
+ * parameter table's (joint 0 only for a parameter not per joint). A field's
+ * value is clamped to its range (the Q format can round a stored edge value
+ * just outside it in nano-SI; the clamped value stores the same). */
+void armfw_print_boot_records(FILE *to, const fw_ctrl_cfg_t *cfg);
 
 #endif /* ARMFW_OPTIONS_H */
