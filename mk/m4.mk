@@ -8,8 +8,8 @@
 #                        build/m4/su/*.su for the core) and a map file
 #   make m4-test-builds  the image, the host build of the port's hardware-free
 #                        modules for ctypes (build/m4/libfwm4_host.so: the
-#                        SLCAN codec and the boot records, over
-#                        build/libfwcore.so) and the check that
+#                        SLCAN codec and the boot records with tests/m4's
+#                        shim, over build/libfwcore.so) and the check that
 #                        qemu-system-arm is installed (build/m4/qemu-version)
 # The Cortex-M4 flags are $(ARM_MCU); mk/core.mk may define it first.
 ARM_MCU  ?= -mcpu=cortex-m4 -mthumb -mfloat-abi=soft
@@ -22,8 +22,9 @@ M4_SRCS  := $(sort $(wildcard $(M4_DIR)/*.c))
 M4_OBJS  := $(M4_SRCS:$(M4_DIR)/%.c=$(M4_OUT)/obj/%.o)
 M4_FLAGS := $(ARM_MCU) -std=c11 -O2 -g $(SECTIONS) -fstack-usage $(WARN) $(DEPFLAGS) \
             -Ifirmware/core/include -I$(M4_DIR)
-# The modules that build on the host too (no board header).
-M4_HOST_SRCS := $(M4_DIR)/slcan.c $(M4_DIR)/bootrec.c
+# The modules that build on the host too (no board header), and the tests'
+# shim (sizes and fields for ctypes).
+M4_HOST_SRCS := $(M4_DIR)/slcan.c $(M4_DIR)/bootrec.c tests/m4/host_shim.c
 
 .PHONY: m4 m4-test-builds
 m4: $(M4_ELF)

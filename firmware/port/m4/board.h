@@ -41,6 +41,15 @@
 #define FW_M4_UART_INT_RX       (1u << 1)
 #define FW_M4_UART0_RX_IRQ      0u
 
+/* CMSDK APB timer 0 (a 32-bit down-counter at SYSCLK, IRQ 8) */
+#define FW_M4_TIMER0_CTRL       FW_M4_REG(0x40000000u)
+#define FW_M4_TIMER0_VALUE      FW_M4_REG(0x40000004u)
+#define FW_M4_TIMER0_RELOAD     FW_M4_REG(0x40000008u)
+#define FW_M4_TIMER0_INTCLEAR   FW_M4_REG(0x4000000Cu)
+#define FW_M4_TIMER_CTRL_EN     (1u << 0)
+#define FW_M4_TIMER_CTRL_IRQEN  (1u << 3)
+#define FW_M4_TIMER0_IRQ        8u
+
 /* SysTick */
 #define FW_M4_SYST_CSR          FW_M4_REG(0xE000E010u)
 #define FW_M4_SYST_RVR          FW_M4_REG(0xE000E014u)

@@ -57,6 +57,22 @@ bool fw_m4_clock_periods_pending(void)
     return g_wraps != g_taken;
 }
 
+void fw_m4_clock_nap(uint32_t counts)
+{
+    FW_M4_TIMER0_CTRL = 0u;
+    FW_M4_TIMER0_INTCLEAR = 1u;
+    FW_M4_TIMER0_RELOAD = counts;
+    FW_M4_TIMER0_VALUE = counts;
+    FW_M4_NVIC_ISER0 = 1u << FW_M4_TIMER0_IRQ;
+    FW_M4_TIMER0_CTRL = FW_M4_TIMER_CTRL_EN | FW_M4_TIMER_CTRL_IRQEN;
+}
+
+void fw_m4_timer0_isr(void)
+{
+    FW_M4_TIMER0_CTRL = 0u;     /* once */
+    FW_M4_TIMER0_INTCLEAR = 1u;
+}
+
 uint32_t fw_m4_clock_calibrate(uint32_t loops)
 {
     const uint32_t primask = fw_m4_irq_save();

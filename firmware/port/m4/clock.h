@@ -37,6 +37,18 @@ uint32_t fw_m4_clock_take_periods(void);
 /* Has a period ended that fw_m4_clock_take_periods has not taken yet? */
 bool fw_m4_clock_periods_pending(void);
 
+/* A nap: timer 0 interrupts once, `counts` from now (any earlier nap is
+ * replaced). Why: QEMU 7.2's CMSDK UART takes the host's next byte only on a
+ * pass of QEMU's main loop after the guest has read the last one, and the
+ * model does not ask for that pass (it never calls
+ * qemu_chr_fe_accept_input); each time the vCPU goes idle QEMU makes one
+ * pass, but a pass that re-enables the socket only polls it on the next.
+ * Sleeping in short naps for a while after each byte makes those passes
+ * (measured here: a 22-byte encoder line and its answers took 6 ms
+ * without naps, 2 ms with 32 naps of 1 us). A real MCU's UART needs none
+ * of this; the naps never run inside a measured call. */
+void fw_m4_clock_nap(uint32_t counts);
+
 /* Counts taken by `loops` iterations of a two-instruction loop (subs, bne),
  * run with interrupts masked: the calibration of counts against
  * instructions (2 * loops instructions, plus a few of call overhead that

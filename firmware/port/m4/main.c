@@ -47,6 +47,13 @@
 
 #define FW_M4_BAUD_HZ 115200u
 #define FW_M4_CAL_LOOPS 500000u
+/* Naps after each byte received (clock.h: why): how many, how long. */
+#ifndef FW_M4_NAPS
+#define FW_M4_NAPS 32u
+#endif
+#ifndef FW_M4_NAP_COUNTS
+#define FW_M4_NAP_COUNTS 25u
+#endif
 
 typedef struct {
     uint32_t n;
@@ -73,6 +80,7 @@ static bool g_ticking;      /* real time: SysTick at rate_hz (from the first O) 
 static span_t g_span[SPAN_COUNT];
 static port_counters_t g_pc;
 static uint32_t g_cal_counts;   /* counts of FW_M4_CAL_LOOPS extra loop iterations */
+static uint32_t g_naps;         /* naps left before sleeping until an interrupt */
 
 /* ---- output ---------------------------------------------------------------- */
 
@@ -376,6 +384,7 @@ int main(void)
         /* a bounded batch of input, so that a stream of bytes cannot hold
          * back the real-time tick */
         for (unsigned k = 0; k < 64u && fw_m4_uart_getc(&byte); k++) {
+            g_naps = FW_M4_NAPS;
             const char *line;
             size_t len;
             switch (fw_slcan_feed(&g_reader, byte, &line, &len)) {
@@ -391,6 +400,10 @@ int main(void)
         }
         const uint32_t primask = fw_m4_irq_save();
         if (!fw_m4_uart_rx_pending() && !fw_m4_clock_periods_pending()) {
+            if (g_naps > 0u) {
+                g_naps--;
+                fw_m4_clock_nap(FW_M4_NAP_COUNTS);
+            }
             fw_m4_wait_for_interrupt();
         }
         fw_m4_irq_restore(primask);

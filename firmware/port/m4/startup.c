@@ -27,7 +27,8 @@ typedef struct {
     void (*handler[15 + FW_M4_IRQ_COUNT])(void);
 } vector_table_t;
 
-_Static_assert(FW_M4_UART0_RX_IRQ == 0u, "the table below puts UART0 RX at IRQ 0");
+_Static_assert(FW_M4_UART0_RX_IRQ == 0u && FW_M4_TIMER0_IRQ == 8u,
+               "the table below puts UART0 RX at IRQ 0 and timer 0 at IRQ 8");
 #define UNEXPECTED8 unexpected_isr, unexpected_isr, unexpected_isr, unexpected_isr, \
                     unexpected_isr, unexpected_isr, unexpected_isr, unexpected_isr
 __attribute__((section(".vectors"), used))
@@ -44,11 +45,13 @@ static const vector_table_t vectors = {
         [11] = unexpected_isr,              /* 12 DebugMonitor */
         [13] = unexpected_isr,              /* 14 PendSV */
         [14] = fw_m4_systick_isr,           /* 15 SysTick */
-        /* external interrupts: UART0 RX (IRQ 0), every other one unexpected */
+        /* external interrupts: UART0 RX (IRQ 0), timer 0 (IRQ 8), every other one unexpected */
         [15] = fw_m4_uart0_rx_isr,
         unexpected_isr, unexpected_isr, unexpected_isr, unexpected_isr,
         unexpected_isr, unexpected_isr, unexpected_isr,
-        UNEXPECTED8, UNEXPECTED8, UNEXPECTED8,
+        fw_m4_timer0_isr, unexpected_isr, unexpected_isr, unexpected_isr,      /* IRQ 8: timer 0 */
+        unexpected_isr, unexpected_isr, unexpected_isr, unexpected_isr,
+        UNEXPECTED8, UNEXPECTED8,
     },
 };
 

@@ -32,5 +32,6 @@ _Noreturn void fw_m4_halt(const char *why);
 /* Interrupt handlers the vector table names (defined by their modules). */
 void fw_m4_systick_isr(void);   /* clock.c */
 void fw_m4_uart0_rx_isr(void);  /* uart.c */
+void fw_m4_timer0_isr(void);    /* clock.c */
 
 #endif /* FW_M4_STARTUP_H */
