@@ -225,6 +225,7 @@ class M4Image:
     boot_line: str = ""
     cfg_line: str = ""
     _stderr_thread: threading.Thread | None = field(default=None, repr=False)
+    _stopping: bool = field(default=False, repr=False)
 
     @property
     def command(self) -> list[str]:
@@ -235,6 +236,17 @@ class M4Image:
         return zlib.crc32(self.records.encode())
 
     def start(self) -> "M4Image":
+        """launch(), then configure()."""
+        self.launch()
+        try:
+            self.configure()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def launch(self) -> "M4Image":
+        """QEMU running, the UART connected (`link`), the image's "!boot" line read."""
         if shutil.which(QEMU) is None:
             raise M4Error(f"{QEMU} is not installed (apt-get install qemu-system-arm)")
         if not Path(self.image).exists():
@@ -243,13 +255,13 @@ class M4Image:
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                      preexec_fn=lambda: _set_pdeathsig(signal.SIGKILL))
         try:
-            self._boot()
+            self._connect()
         except BaseException:
             self.stop()
             raise
         return self
 
-    def _boot(self) -> None:
+    def _connect(self) -> None:
         first = self.proc.stderr.readline().decode(errors="replace")
         m = re.search(r"disconnected:tcp:127\.0\.0\.1:(\d+)", first)
         if m is None:
@@ -260,6 +272,10 @@ class M4Image:
         self._stderr_thread.start()
         self.link = RawLink(self.port)
         self.boot_line = self.link.expect("!boot")
+
+    def configure(self) -> None:
+        """Sends the records and "!E"; checks the image's CRC-32 of the
+        configuration it then runs on against the records'."""
         lines = [f"!{line}\r".encode() for line in self.records.splitlines()]
         self.link.write(b"".join(lines) + b"!E\r")
         try:
@@ -276,7 +292,7 @@ class M4Image:
 
     def _drain_stderr(self) -> None:
         for raw in iter(self.proc.stderr.readline, b""):
-            if not self.quiet_qemu:
+            if not self.quiet_qemu and not self._stopping:      # not its "terminating on signal"
                 sys.stderr.write(f"qemu: {raw.decode(errors='replace')}")
 
     def release_uart(self) -> None:
@@ -311,6 +327,7 @@ class M4Image:
 
     def stop(self) -> None:
         self.release_uart()
+        self._stopping = True
         if self.proc is not None:
             procs.stop([self.proc], timeout_s=5.0)
 
