@@ -9,14 +9,20 @@
 #      arm-none-eabi-gcc and reference no __aeabi_f*/__aeabi_d*/__aeabi_*2f/
 #      __aeabi_*2d (nor the generic __*sf*/__*df* helpers, nor libm).
 #      Prints .text/.data/.bss of every object and the total.
+#  (c) the linked Cortex-M4 image (M4_ELF, default build/m4/armfw-m4.elf,
+#      `make m4`): no symbol of the ELF (arm-none-eabi-nm: what the link
+#      kept of the core, the port, libgcc and newlib) is a soft-float helper
+#      or a libm function. Skipped when the default ELF is not built; an
+#      M4_ELF given that does not exist is an error.
 # The generated cantools codec (build/gen/arm.c) is not part of the core and
 # is not checked; the core's sources that include its header compile with
 # the same include flags as the host build (CORE_INC).
 #
 # Environment: CC (gcc), ARM_CC (arm-none-eabi-gcc), CORE_INC, WARN,
 # OUT (object directory, default build/floatfree), SRCS (the sources, default
-# firmware/core/src/*.c; the test feeds a bad one as the negative control). Exit 0 clean, 1 found float,
-# 2 a compile failed, 3 arm-none-eabi-gcc missing (after (a) passed).
+# firmware/core/src/*.c; the test feeds a bad one as the negative control),
+# M4_ELF (the image, (c)). Exit 0 clean, 1 found float, 2 a compile failed
+# (or M4_ELF missing), 3 arm-none-eabi-gcc missing (after (a) passed).
 set -u
 cd "$(dirname "$0")/.."
 CC=${CC:-gcc}
@@ -79,4 +85,19 @@ done
 echo "== Cortex-M4 core size (arm-none-eabi-size, bytes)"
 # shellcheck disable=SC2086
 "$ARM_SIZE" -t $objs
+
+echo "== Cortex-M4 image: soft-float helpers / libm in the linked ELF"
+elf=${M4_ELF:-build/m4/armfw-m4.elf}
+if [ ! -f "$elf" ]; then
+    if [ -n "${M4_ELF:-}" ]; then echo "MISSING: $elf"; exit 2; fi
+    echo "SKIP: $elf not built (make m4)"
+    exit $status
+fi
+bad=$("$ARM_NM" "$elf" | awk 'NF >= 2 {print $NF}' | grep -E -e "$AEABI" -e "$SOFT" -e "$LIBM" | sort -u || true)
+if [ -n "$bad" ]; then
+    echo "FLOAT: $elf has: $(echo $bad)"
+    status=1
+else
+    echo "ok: $elf ($("$ARM_NM" "$elf" | wc -l) symbols)"
+fi
 exit $status

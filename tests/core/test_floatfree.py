@@ -1,7 +1,9 @@
 """firmware/core is float-free: scripts/check_floatfree.sh (what `make
-floatfree` runs) on x86-64 (-mgeneral-regs-only + nm) and for Cortex-M4 (soft
-float ABI); and the Cortex-M4 build of the kinematics (build/arm/arm_kin_check,
-made by `make test`) gives the host build's results bit for bit."""
+floatfree` runs) on x86-64 (-mgeneral-regs-only + nm), for Cortex-M4 (soft
+float ABI) and on the linked M4 image (build/m4/armfw-m4.elf: no soft-float
+helper or libm symbol in the ELF); and the Cortex-M4 build of the kinematics
+(build/arm/arm_kin_check, made by `make test`) gives the host build's results
+bit for bit."""
 
 import os
 import shutil
@@ -68,6 +70,38 @@ def test_cortex_m4_check_catches_a_double_comparison(tmp_path):
     r, _, arm = _run(tmp_path, SRCS=_double_comparison(tmp_path))
     assert r.returncode == 1, r.stdout + r.stderr
     assert "__aeabi_dcmpge" in arm
+
+
+def _image_section(stdout: str) -> str:
+    return stdout.partition("== Cortex-M4 image")[2]
+
+
+@needs_arm
+def test_m4_image_is_float_free(tmp_path):
+    """The linked image (what runs under QEMU): no __aeabi_f*/d* helper, no
+    generic soft-float helper, no libm function among its symbols."""
+    elf = built("m4/armfw-m4.elf", "make test-builds links it (mk/m4.mk)")
+    r, _, _ = _run(tmp_path, M4_ELF=str(elf))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"ok: {elf}" in _image_section(r.stdout)
+
+
+@needs_arm
+def test_m4_image_check_catches_a_float_helper(tmp_path):
+    """The negative control: an ELF that links libgcc's double comparison."""
+    elf = tmp_path / "bad.elf"
+    subprocess.run([ARM_CC, "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-nostdlib",
+                    "-Wl,-e,fw_bad", "-o", str(elf), _double_comparison(tmp_path), "-lgcc"],
+                   check=True)
+    r, _, _ = _run(tmp_path, M4_ELF=str(elf))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "__aeabi_dcmpge" in _image_section(r.stdout)
+
+
+@needs_arm
+def test_m4_image_check_fails_on_a_missing_elf(tmp_path):
+    r, _, _ = _run(tmp_path, M4_ELF=str(tmp_path / "none.elf"))
+    assert r.returncode == 2 and "MISSING" in r.stdout
 
 
 needs_qemu = pytest.mark.skipif(shutil.which("qemu-arm") is None or shutil.which("arm-none-eabi-gcc") is None,
