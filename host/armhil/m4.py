@@ -502,8 +502,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--firmware", help="the Linux build that resolves the options (build/armfw)")
     p.add_argument("--budget-json", metavar="OUT", help="run the budget scenario, write its "
                    "figures as JSON to OUT (no bus needed) and exit")
-    p.add_argument("--ticks", type=int, default=1200, help="--budget-json: lockstep ticks "
-                   "(the goal is reached after about 940)")
+    p.add_argument("--ticks", type=int, default=2500, help="--budget-json: lockstep ticks "
+                   "(both goals are reached by then)")
     p.add_argument("--debug", action="store_true", help="tracebacks")
     return p
 
@@ -597,13 +597,15 @@ class Tick:
 
 def closed_loop(send: Callable[[int, bytes], None], recv: Callable[[float], tuple | None],
                 ticks: int, node: int = 1, events: dict[int, list[tuple[int, bytes]]] | None = None,
-                plant=None, timeout_s: float = 10.0) -> list[Tick]:
+                plant=None, timeout_s: float = 10.0,
+                before_tick: Callable[[int], None] | None = None) -> list[Tick]:
     """A lockstep run against the PyBullet plant (sim_bridge.plant, in this
     process): each tick sends events[k] (host frames), then the encoder frame
     of the plant's joints, reads the firmware's frames until the torque
     carrying tick k, and steps the plant with it. `send(id, data)` and
     `recv(timeout) -> (id, data) | None` are the link (RawLink, or a bus);
-    frames that are not the firmware's are skipped."""
+    frames that are not the firmware's are skipped. before_tick(k), if given,
+    runs before tick k's frames go out."""
     from armproto import codec as fastcodec
     from armproto import config
     from armproto.dbc import db
@@ -623,6 +625,8 @@ def closed_loop(send: Callable[[int, bytes], None], recv: Callable[[float], tupl
     run: list[Tick] = []
     try:
         for k in range(ticks):
+            if before_tick is not None:
+                before_tick(k)
             sent = list((events or {}).get(k, []))
             q = [min(max(x, lo), hi) for x in plant.joint_angles()]
             sent.append((enc_id, enc.encode({"ENC_TICK": k % TICK_MOD, "ENC_Q0": q[0],
@@ -685,30 +689,51 @@ def replay(send: Callable[[int, bytes], None], recv: Callable[[float], tuple | N
     return out
 
 
-def scenario_events(node: int = 1, goal_m=(1.2, 0.5, 1.4), enable_at: int = 2,
-                    goal_at: int = 10) -> dict[int, list[tuple[int, bytes]]]:
-    """The fixed scenario's host frames: enable, then one Cartesian goal."""
+#: The budget scenario: enable, a point-to-point goal (joint-space quintic),
+#: then a Cartesian line from there (the line is checked against the
+#: workspace sample by sample at acceptance: the costliest frame).
+GOAL_M = (1.2, 0.5, 1.4)
+LINE_GOAL_M = (1.2, -0.5, 1.4)
+LINE_AT = 1100
+
+
+def scenario_events(node: int = 1, goal_m=GOAL_M, enable_at: int = 2, goal_at: int = 10,
+                    line_goal_m=None, line_at: int = LINE_AT) -> dict[int, list[tuple[int, bytes]]]:
+    """The fixed scenario's host frames: enable, one Cartesian goal, and
+    optionally a second one along a straight line."""
     from armproto.dbc import codes, encode
 
     enable = encode("COMMAND", node, CMD_CODE=codes("COMMAND", "CMD_CODE")["enable"], CMD_SEQ=1)
-    goal = encode("CART_GOAL", node, GOAL_X=goal_m[0], GOAL_Y=goal_m[1], GOAL_Z=goal_m[2],
-                  GOAL_ID=7, GOAL_BRANCH=codes("CART_GOAL", "GOAL_BRANCH")["nearest"],
-                  GOAL_LINE=0, GOAL_MOVE_TIME=0)
-    return {enable_at: [(enable.arbitration_id, bytes(enable.data))],
-            goal_at: [(goal.arbitration_id, bytes(goal.data))]}
+    branch = codes("CART_GOAL", "GOAL_BRANCH")["nearest"]
+
+    def goal(xyz, goal_id, line):
+        g = encode("CART_GOAL", node, GOAL_X=xyz[0], GOAL_Y=xyz[1], GOAL_Z=xyz[2],
+                   GOAL_ID=goal_id, GOAL_BRANCH=branch, GOAL_LINE=int(line), GOAL_MOVE_TIME=0)
+        return [(g.arbitration_id, bytes(g.data))]
+
+    ev = {enable_at: [(enable.arbitration_id, bytes(enable.data))], goal_at: goal(goal_m, 7, False)}
+    if line_goal_m is not None:
+        ev[line_at] = goal(line_goal_m, 8, True)
+    return ev
 
 
-def goal_reached(run: Iterable[Tick], node: int = 1) -> bool:
-    """Did a GOAL_STATUS of the run say "reached"?"""
+def goals_reached(run: Iterable[Tick], node: int = 1) -> set[int]:
+    """The goal ids a GOAL_STATUS of the run said were reached."""
     from armproto.dbc import codes, decode_fields
 
     want = codes("GOAL_STATUS", "GS_STATUS")["reached"]
+    ids = set()
     for t in run:
         for fid, data in t.answered:
             got = decode_fields(fid, data, node)
             if got is not None and got[0] == "GOAL_STATUS" and got[1]["GS_STATUS"] == want:
-                return True
-    return False
+                ids.add(got[1]["GS_GOAL_ID"])
+    return ids
+
+
+def goal_reached(run: Iterable[Tick], node: int = 1) -> bool:
+    """Did a GOAL_STATUS of the run say "reached"?"""
+    return bool(goals_reached(run, node))
 
 
 def _size(image: str | Path) -> dict:
@@ -745,39 +770,57 @@ def _figures(span: list[int], per_count: float) -> dict:
             "worst_instructions": round(worst * per_count)}
 
 
-def budget(image: str | Path = IMAGE, ticks: int = 1200, options: Sequence[str] = (),
+def budget(image: str | Path = IMAGE, ticks: int = 2500, options: Sequence[str] = (),
            firmware: str | Path | None = None) -> dict:
     """The MCU's budget from a fixed lockstep scenario (the default
-    configuration, enable, a Cartesian goal, `ticks` control steps against
-    the PyBullet plant), driven over the image's UART directly: instructions
-    per control tick (mean, worst), per goal (CART_GOAL: IK + plan), against
-    a 168 MHz / 1 kHz part; flash, RAM, the painted stack's deepest use and
-    the worst -fstack-usage frame."""
+    configuration; enable, a point-to-point Cartesian goal, then a Cartesian
+    line from there at tick LINE_AT; `ticks` control steps against the
+    PyBullet plant), driven over the image's UART directly: instructions per
+    control tick (mean, worst) and per goal (CART_GOAL: IK, workspace, plan;
+    the line's samples checked), against a 168 MHz part at 1 kHz; flash, RAM,
+    the painted stack's deepest use and the worst -fstack-usage frame."""
     records = boot_records(["--lockstep", *options], firmware)
     node = record_value(records, "node_id") // 10**9
+    snapshot: dict = {}
     with M4Image(records, image, quiet_qemu=True) as m4:
         link = m4.link
         link.command("O", "", 10.0)
         link.command("!R", "", 10.0)
-        run = closed_loop(link.send_frame, link.recv_frame, ticks, node, scenario_events(node))
+
+        def before(k: int) -> None:
+            if k == LINE_AT:                   # the first goal's figures, alone
+                snapshot.update(m4.stats())
+
+        run = closed_loop(link.send_frame, link.recv_frame, ticks, node,
+                          scenario_events(node, line_goal_m=LINE_GOAL_M), before_tick=before)
         st = m4.stats()
     instr, counts = st["cal"]
     per_count = instr / counts
     per_tick = BUDGET_CORE_HZ // BUDGET_RATE_HZ
-    tick, goal = _figures(st["enc"], per_count), _figures(st["goal"], per_count)
-    reached = goal_reached(run, node)
+    n0, sum0, max0 = snapshot["goal"]
+    n1, sum1, _ = st["goal"]
+    tick = _figures(st["enc"], per_count)
+    goal = _figures([n0, sum0, max0], per_count)
+    line = _figures([n1 - n0, sum1 - sum0, sum1 - sum0], per_count)
+    reached = goals_reached(run, node)
+
+    def pct(instructions):
+        return round(100 * instructions / per_tick, 3)
+
     return {
-        "scenario": {"ticks": ticks, "mode": "lockstep", "goal_m": [1.2, 0.5, 1.4],
-                     "goal_reached": reached, "command": "python -m armhil.m4 --budget-json OUT"},
+        "scenario": {"ticks": ticks, "mode": "lockstep", "goal_m": list(GOAL_M),
+                     "line_goal_m": list(LINE_GOAL_M), "line_at_tick": LINE_AT,
+                     "goal_reached": 7 in reached, "line_goal_reached": 8 in reached,
+                     "command": "python -m armhil.m4 --budget-json OUT"},
         "calibration": {"loop_instructions": instr, "counts": counts,
                         "instructions_per_count": per_count},
-        "tick": tick, "goal": goal,
+        "tick": tick, "goal": goal, "line_goal": line,
         "budget": {"core_hz": BUDGET_CORE_HZ, "rate_hz": BUDGET_RATE_HZ,
                    "instructions_per_tick": per_tick,
-                   "tick_mean_pct": round(100 * tick["mean_instructions"] / per_tick, 3),
-                   "tick_worst_pct": round(100 * tick["worst_instructions"] / per_tick, 3),
-                   "goal_worst_pct": (round(100 * goal["worst_instructions"] / per_tick, 3)
-                                      if goal["n"] else None)},
+                   "tick_mean_pct": pct(tick["mean_instructions"]),
+                   "tick_worst_pct": pct(tick["worst_instructions"]),
+                   "goal_pct": pct(goal["worst_instructions"]),
+                   "line_goal_pct": pct(line["worst_instructions"])},
         "memory": _size(image),
         "stack": {"painted_used_bytes": st["stack"][0], "size_bytes": st["stack"][1],
                   "stack_usage_worst": stack_usage_worst(Path(image).parent)},
@@ -794,7 +837,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             t, b = figures["tick"], figures["budget"]
             print(f"armhil.m4: tick {t['mean_instructions']} instructions mean, "
                   f"{t['worst_instructions']} worst ({b['tick_worst_pct']} % of "
-                  f"{b['instructions_per_tick']}); goal {figures['goal']['worst_instructions']}; "
+                  f"{b['instructions_per_tick']}); goal {figures['goal']['worst_instructions']}, "
+                  f"line goal {figures['line_goal']['worst_instructions']} ({b['line_goal_pct']} %); "
                   f"written to {args.budget_json}", file=sys.stderr)
             return 0
         return run(args, options)

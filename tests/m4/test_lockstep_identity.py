@@ -92,3 +92,71 @@ def test_linux_and_m4_answer_every_frame_alike(launch, bus_spec, host_bus, bus_l
              if (fid & ~NODE_MASK) == 0x0D0 and data[0] & 0x7 == 1]
     assert page1 and page1[-1]["FC_BAD_LENGTH"] == 1 and page1[-1]["FC_UNKNOWN_ID"] == 1
     assert page1[-1]["FC_BAD_FORMAT"] == (3 if interface == "udp_multicast" else 2)
+
+
+def _random_traffic(ticks: int, seed: int) -> list[m4.Tick]:
+    """Synthetic encoder frames (a slow sweep of every joint) and, on one tick
+    in four, a host frame: random payloads of every host message (valid and
+    invalid parameters, modes, goals, commands), and now and then an enable,
+    a clear-fault, a reachable goal or a Cartesian line."""
+    import math
+    import random
+
+    from armproto import codec as fastcodec
+    from armproto.dbc import codes, db, encode
+
+    rng = random.Random(seed)
+    enc = fastcodec.for_message("ENCODER_FEEDBACK")
+    enc_id = db().get_message_by_name("ENCODER_FEEDBACK").frame_id | NODE
+    host = [m for m in db().messages if "HOST" in m.senders and m.name != "ESTOP"]
+    cmd = codes("COMMAND", "CMD_CODE")
+    out = []
+    for k in range(ticks):
+        sent = []
+        if rng.random() < 0.25:
+            r = rng.random()
+            if r < 0.15:
+                c = encode("COMMAND", NODE, CMD_CODE=cmd[rng.choice(["enable", "clear_fault"])],
+                           CMD_SEQ=k % 256)
+                sent.append((c.arbitration_id, bytes(c.data)))
+            elif r < 0.3:
+                g = encode("CART_GOAL", NODE, GOAL_X=round(rng.uniform(-2, 2), 3),
+                           GOAL_Y=round(rng.uniform(-2, 2), 3), GOAL_Z=round(rng.uniform(0, 2.6), 3),
+                           GOAL_ID=k % 200, GOAL_BRANCH=rng.randrange(3),
+                           GOAL_LINE=rng.randrange(2), GOAL_MOVE_TIME=rng.choice([0, 0.5, 1.2]))
+                sent.append((g.arbitration_id, bytes(g.data)))
+            elif r < 0.45:
+                ps = encode("PARAM_SET", NODE, PS_SEQ=k % 16, PS_JOINT=rng.randrange(4),
+                            PS_PARAM=rng.randrange(12),
+                            PS_VALUE=rng.choice([0.0, 1.0, 5.0, 40.0, 300.0, 2000.0]))
+                sent.append((ps.arbitration_id, bytes(ps.data)))
+            else:
+                m = rng.choice(host)
+                sent.append((m.frame_id | NODE, rng.randbytes(m.length)))
+        q = [0.6 * math.sin(k / 150 + j) for j in range(3)]
+        sent.append((enc_id, enc.encode({"ENC_TICK": k % 128, "ENC_Q0": q[0], "ENC_Q1": q[1],
+                                         "ENC_Q2": q[2]})))
+        out.append(m4.Tick(k, sent, []))
+    return out
+
+
+def test_random_host_traffic_is_answered_alike(launch, bus_spec, host_bus, bus_link):
+    """Every host message with random contents between synthetic encoder
+    frames, feed-forward on: the paths of the core a plant run does not take
+    (rejections by value, streams, lines, faults and their clearing)."""
+    interface, channel, spec = bus_spec
+    options = ("--lockstep", "--feedforward")
+    inputs = _random_traffic(1500, seed=11)
+
+    armfw = launch("armfw", spec, *options)
+    bus = host_bus()
+    linux = m4.replay(_sender(bus, interface, channel), bus_link(bus)[1], inputs, NODE)
+    armfw.stop()
+    launch("m4", spec, *options)
+    bus2 = host_bus()
+    image = m4.replay(_sender(bus2, interface, channel), bus_link(bus2)[1], inputs, NODE)
+    for a, b in zip(linux, image):
+        assert a.answered == b.answered, (f"tick {a.k} after {_show(a.sent)}: armfw "
+                                          f"{_show(a.answered)} vs the M4 image {_show(b.answered)}")
+    names = [(decode_fields(fid, data, NODE) or ("?",))[0] for t in image for fid, data in t.answered]
+    assert {"PARAM_ACK", "GOAL_STATUS", "COMMAND_ACK"} <= set(names)
