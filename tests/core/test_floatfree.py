@@ -76,12 +76,17 @@ def _image_section(stdout: str) -> str:
     return stdout.partition("== Cortex-M4 image")[2]
 
 
+#: The image tests check the ELF; one small clean source keeps the script's
+#: per-object halves (tested above) short.
+_ONE_SOURCE = str(ROOT / "firmware" / "core" / "src" / "assert.c")
+
+
 @needs_arm
 def test_m4_image_is_float_free(tmp_path):
     """The linked image (what runs under QEMU): no __aeabi_f*/d* helper, no
     generic soft-float helper, no libm function among its symbols."""
     elf = built("m4/armfw-m4.elf", "make test-builds links it (mk/m4.mk)")
-    r, _, _ = _run(tmp_path, M4_ELF=str(elf))
+    r, _, _ = _run(tmp_path, M4_ELF=str(elf), SRCS=_ONE_SOURCE)
     assert r.returncode == 0, r.stdout + r.stderr
     assert f"ok: {elf}" in _image_section(r.stdout)
 
@@ -93,14 +98,14 @@ def test_m4_image_check_catches_a_float_helper(tmp_path):
     subprocess.run([ARM_CC, "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-nostdlib",
                     "-Wl,-e,fw_bad", "-o", str(elf), _double_comparison(tmp_path), "-lgcc"],
                    check=True)
-    r, _, _ = _run(tmp_path, M4_ELF=str(elf))
+    r, _, _ = _run(tmp_path, M4_ELF=str(elf), SRCS=_ONE_SOURCE)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "__aeabi_dcmpge" in _image_section(r.stdout)
 
 
 @needs_arm
 def test_m4_image_check_fails_on_a_missing_elf(tmp_path):
-    r, _, _ = _run(tmp_path, M4_ELF=str(tmp_path / "none.elf"))
+    r, _, _ = _run(tmp_path, M4_ELF=str(tmp_path / "none.elf"), SRCS=_ONE_SOURCE)
     assert r.returncode == 2 and "MISSING" in r.stdout
 
 
