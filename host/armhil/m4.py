@@ -176,6 +176,14 @@ class RawLink:
         self.write(line.encode() + b"\r")
         return self.expect(answer, timeout_s)
 
+    def open_channel(self, timeout_s: float = 10.0) -> None:
+        """SLCAN's O, as python-can sends it; the image answers CR (an empty
+        line here), or BEL when it may not open (no configuration yet)."""
+        self.write(b"O\r")
+        answer = self.read_line(timeout_s)
+        if answer != "":
+            raise M4Error(f"the image refused to open the channel (answer {answer!r})")
+
     def send_frame(self, fid: int, data: bytes) -> None:
         self.write(b"t%03X%d%s\r" % (fid, len(data), data.hex().upper().encode()))
 
@@ -784,7 +792,7 @@ def budget(image: str | Path = IMAGE, ticks: int = 2500, options: Sequence[str] 
     snapshot: dict = {}
     with M4Image(records, image, quiet_qemu=True) as m4:
         link = m4.link
-        link.command("O", "", 10.0)
+        link.open_channel()
         link.command("!R", "", 10.0)
 
         def before(k: int) -> None:

@@ -81,7 +81,7 @@ def test_halted_image_stays_silent(m4_elf):
 def test_corrupted_lines_are_rejected_counted_and_the_next_frame_applied(m4_image):
     img = m4_image(m4.boot_records(["--lockstep"]))
     link = img.link
-    link.command("O", "", 10)
+    link.open_channel()
     bad = [b"t0118000000\r",                        # too short for its length digit
            b"t01180000000000000G00\r",              # a bad hex digit
            b"\x00\xff\x13 noise \r",                # not a line of this protocol
@@ -122,7 +122,7 @@ def test_realtime_faults_safe_when_the_uart_goes_quiet(m4_image):
     assert m4.record_value(records, "lockstep") == 0
     img = m4_image(records)
     link = img.link
-    link.command("O", "", 10)
+    link.open_channel()
     for k in range(60):
         if k == 5:
             link.send_frame(*ENABLE)
@@ -161,17 +161,21 @@ def test_the_port_s_frame_ids_are_the_dbcs():
 
 
 def test_nothing_may_pull_in_a_heap(tmp_path, m4_elf):
-    """link.ld fails the link of anything that wants malloc/_sbrk, with its reason."""
+    """An allocator cannot be linked into the image: as mk/m4.mk links
+    (-nostdlib, newlib's libc, no syscall layer) _sbrk is missing; and with a
+    syscall layer and a heap end supplied, link.ld's ASSERT still fails it."""
     src = tmp_path / "heap.c"
     src.write_text("#include <stdlib.h>\nvoid *fw_m4_heap_user(void) { return malloc(4); }\n"
                    "int main(void) { return fw_m4_heap_user() != 0; }\n"
                    "void fw_m4_reset(void) { main(); }\n")
-    r = subprocess.run(["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft",
-                        "-nostartfiles", "-T", str(ROOT / "firmware/port/m4/link.ld"),
-                        "-Wl,--gc-sections", "-o", str(tmp_path / "heap.elf"), str(src),
-                        "-lc", "-lgcc", "-lnosys"], capture_output=True, text=True)
-    assert r.returncode != 0
-    assert "armfw-m4 has no heap" in r.stderr or "_sbrk" in r.stderr, r.stderr
+    base = ["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-nostartfiles",
+            "-T", str(ROOT / "firmware/port/m4/link.ld"), "-Wl,--gc-sections",
+            "-o", str(tmp_path / "heap.elf"), str(src)]
+    r = subprocess.run([*base, "-nostdlib", "-lc", "-lgcc"], capture_output=True, text=True)
+    assert r.returncode != 0 and "undefined reference to `_sbrk'" in r.stderr, r.stderr
+    r = subprocess.run([*base, "-Wl,--defsym=end=0x20010000", "-lc", "-lgcc", "-lnosys"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "armfw-m4 has no heap" in r.stderr, r.stderr
 
 
 def test_image_size_and_stack_figures(m4_elf):
