@@ -5,14 +5,10 @@ armfw's refusal of a bad option, stop on SIGTERM and on its parent's death
 
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
-
-import pytest
 
 from armhil import m4
 
