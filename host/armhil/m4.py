@@ -29,8 +29,9 @@ It prints one line on stderr saying that the M4 image runs and how (the QEMU
 command, machine, icount). Only loopback and the bus are ever opened.
 
 Library: `boot_records()`, `M4Image` (QEMU + boot, a raw SLCAN line link),
-`Bridge`, `closed_loop()` (a lockstep run against the PyBullet plant),
-`budget()` (the MCU's figures as a dict; --budget-json writes them).
+`Bridge`, `closed_loop()` / `replay()` (lockstep runs against a plant, or a
+recorded input), `budget()` (the MCU's figures as a dict; --budget-json
+writes them).
 """
 
 from __future__ import annotations
@@ -603,27 +604,54 @@ class Tick:
     answered: list[tuple[int, bytes]]
 
 
+class SetPointFollower:
+    """A stand-in plant for a run that needs no physics (the budget; armhil
+    never imports the PyBullet plant, sim_bridge): every joint is where the
+    firmware's last SETPOINT_TRACE put it, i.e. tracking that is perfect and
+    a trace period late, from configs/robot.toml's home pose. The firmware
+    does the same work per step as against the real plant: trajectory,
+    PIDs, gravity, goal tracking (goals are reached)."""
+
+    def __init__(self, node: int = 1, home: Sequence[float] | None = None) -> None:
+        from armproto import config
+        from armproto.dbc import db
+
+        self.q = list(home if home is not None else config.robot()["home"]["q_rad"])
+        self._sp = db().get_message_by_name("SETPOINT_TRACE")
+        self._sp_id = self._sp.frame_id | node
+
+    def joint_angles(self) -> tuple[float, float, float]:
+        return tuple(self.q)
+
+    def step(self, torques, brake: bool = False) -> None:
+        pass
+
+    def observe(self, fid: int, data: bytes) -> None:
+        if fid == self._sp_id:
+            sp = self._sp.decode(bytes(data), decode_choices=False)
+            self.q = [sp["SP_Q0"], sp["SP_Q1"], sp["SP_Q2"]]
+
+
 def closed_loop(send: Callable[[int, bytes], None], recv: Callable[[float], tuple | None],
                 ticks: int, node: int = 1, events: dict[int, list[tuple[int, bytes]]] | None = None,
                 plant=None, timeout_s: float = 10.0,
                 before_tick: Callable[[int], None] | None = None) -> list[Tick]:
-    """A lockstep run against the PyBullet plant (sim_bridge.plant, in this
-    process): each tick sends events[k] (host frames), then the encoder frame
-    of the plant's joints, reads the firmware's frames until the torque
-    carrying tick k, and steps the plant with it. `send(id, data)` and
-    `recv(timeout) -> (id, data) | None` are the link (RawLink, or a bus);
-    frames that are not the firmware's are skipped. before_tick(k), if given,
-    runs before tick k's frames go out."""
+    """A lockstep run against a plant: each tick sends events[k] (host
+    frames), then the encoder frame of the plant's joints, reads the
+    firmware's frames until the torque carrying tick k, and steps the plant
+    with it. `plant` has joint_angles() and step(torques, brake) (the
+    PyBullet plant, sim_bridge.plant.Plant, which a caller outside armhil
+    passes) and optionally observe(id, data) for every firmware frame; by
+    default a SetPointFollower. `send(id, data)` and `recv(timeout) -> (id,
+    data) | None` are the link (RawLink, or a bus); frames that are not the
+    firmware's are skipped. before_tick(k), if given, runs before tick k's
+    frames go out."""
     from armproto import codec as fastcodec
-    from armproto import config
     from armproto.dbc import db
     from armproto.ticks import TICK_MOD
 
-    own = None
-    if plant is None:
-        from sim_bridge.plant import Plant
-
-        plant = own = Plant(config.robot())
+    plant = SetPointFollower(node) if plant is None else plant
+    observe = getattr(plant, "observe", None)
     enc_msg = db().get_message_by_name("ENCODER_FEEDBACK")
     tq_msg = db().get_message_by_name("TORQUE_SETPOINT")
     enc = fastcodec.for_message("ENCODER_FEEDBACK")
@@ -631,36 +659,34 @@ def closed_loop(send: Callable[[int, bytes], None], recv: Callable[[float], tupl
     fw_ids = {m.frame_id | node for m in db().messages if "FIRMWARE" in m.senders}
     lo, hi = enc_msg.get_signal_by_name("ENC_Q0").minimum, enc_msg.get_signal_by_name("ENC_Q0").maximum
     run: list[Tick] = []
-    try:
-        for k in range(ticks):
-            if before_tick is not None:
-                before_tick(k)
-            sent = list((events or {}).get(k, []))
-            q = [min(max(x, lo), hi) for x in plant.joint_angles()]
-            sent.append((enc_id, enc.encode({"ENC_TICK": k % TICK_MOD, "ENC_Q0": q[0],
-                                             "ENC_Q1": q[1], "ENC_Q2": q[2]})))
-            for fid, data in sent:
-                send(fid, data)
-            answered = []
-            deadline = time.monotonic() + timeout_s
-            while True:
-                left = deadline - time.monotonic()
-                got = recv(left) if left > 0 else None
-                if got is None:
-                    raise M4Error(f"no TORQUE_SETPOINT for tick {k} within {timeout_s:g} s")
-                fid, data = got
-                if fid not in fw_ids:
-                    continue
-                answered.append((fid, bytes(data)))
-                if fid == tq_id:
-                    tq = tq_msg.decode(bytes(data), decode_choices=False)
-                    if tq["TQ_TICK"] == k % TICK_MOD:
-                        break
-            plant.step([tq["TQ_TAU0"], tq["TQ_TAU1"], tq["TQ_TAU2"]], brake=bool(tq["TQ_BRAKE"]))
-            run.append(Tick(k, sent, answered))
-    finally:
-        if own is not None:
-            own.close()
+    for k in range(ticks):
+        if before_tick is not None:
+            before_tick(k)
+        sent = list((events or {}).get(k, []))
+        q = [min(max(x, lo), hi) for x in plant.joint_angles()]
+        sent.append((enc_id, enc.encode({"ENC_TICK": k % TICK_MOD, "ENC_Q0": q[0],
+                                         "ENC_Q1": q[1], "ENC_Q2": q[2]})))
+        for fid, data in sent:
+            send(fid, data)
+        answered = []
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            got = recv(left) if left > 0 else None
+            if got is None:
+                raise M4Error(f"no TORQUE_SETPOINT for tick {k} within {timeout_s:g} s")
+            fid, data = got
+            if fid not in fw_ids:
+                continue
+            answered.append((fid, bytes(data)))
+            if observe is not None:
+                observe(fid, data)
+            if fid == tq_id:
+                tq = tq_msg.decode(bytes(data), decode_choices=False)
+                if tq["TQ_TICK"] == k % TICK_MOD:
+                    break
+        plant.step([tq["TQ_TAU0"], tq["TQ_TAU1"], tq["TQ_TAU2"]], brake=bool(tq["TQ_BRAKE"]))
+        run.append(Tick(k, sent, answered))
     return run
 
 
@@ -782,8 +808,8 @@ def budget(image: str | Path = IMAGE, ticks: int = 2500, options: Sequence[str] 
            firmware: str | Path | None = None) -> dict:
     """The MCU's budget from a fixed lockstep scenario (the default
     configuration; enable, a point-to-point Cartesian goal, then a Cartesian
-    line from there at tick LINE_AT; `ticks` control steps against the
-    PyBullet plant), driven over the image's UART directly: instructions per
+    line from there at tick LINE_AT; `ticks` control steps against a
+    SetPointFollower), driven over the image's UART directly: instructions per
     control tick (mean, worst) and per goal (CART_GOAL: IK, workspace, plan;
     the line's samples checked), against a 168 MHz part at 1 kHz; flash, RAM,
     the painted stack's deepest use and the worst -fstack-usage frame."""

@@ -68,10 +68,14 @@ def test_linux_and_m4_answer_every_frame_alike(launch, bus_spec, host_bus, bus_l
     interface, channel, spec = bus_spec
     events = _odd_events(interface == "udp_multicast")
 
+    from armproto import config
+    from sim_bridge.plant import Plant
+
     armfw = launch("armfw", spec, "--lockstep")
     bus = host_bus()
     _, recv = bus_link(bus)
-    linux = m4.closed_loop(_sender(bus, interface, channel), recv, TICKS, NODE, events)
+    with Plant(config.robot()) as plant:
+        linux = m4.closed_loop(_sender(bus, interface, channel), recv, TICKS, NODE, events, plant)
     armfw.stop()
     assert m4.goal_reached(linux, NODE)
 
