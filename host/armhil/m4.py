@@ -578,7 +578,7 @@ def run(args, options: list[str]) -> int:
         if slcan is not None:
             slcan.shutdown()
         summary = None
-        if image.alive() and not args.quiet:
+        if bridge is not None and image.alive() and not args.quiet:
             try:
                 summary = image.reconnect() and image.stats()
             except (OSError, M4Error):
