@@ -22,6 +22,8 @@
 #   mk/screenshot.mk  screenshot (a recording in the Rerun web viewer, headless)
 #   mk/mutants.mk   mutants (deliberately broken firmware builds the tests must catch)
 #   mk/coverage.mk  coverage (the scenarios on a gcov build: lines, branches, states, faults)
+#   mk/m4.mk        m4, m4-test-builds: the core on a bare-metal Cortex-M4
+#                   image under QEMU (firmware/port/m4)
 PY       ?= python3
 VENV     := .venv
 BIN      := $(VENV)/bin
@@ -63,7 +65,7 @@ firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so
 
 include mk/gen.mk mk/core.mk mk/port.mk mk/test.mk mk/checks.mk mk/fuzz.mk mk/bench.mk \
         mk/protocol.mk mk/vcan.mk mk/screenshot.mk mk/mutants.mk \
-        mk/coverage.mk
+        mk/coverage.mk mk/m4.mk
 
 test: all test-builds
 	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q
