@@ -49,6 +49,11 @@ VIEWER   ?= auto
 CONNECT  ?=
 CANLOG   ?=
 DECIMATE ?= 1
+# the firmware: linux (build/armfw) or m4 (the Cortex-M4 image under QEMU, mk/m4.mk)
+TARGET   ?= linux
+FIRMWARE_linux := $(BUILD)/armfw
+FIRMWARE_m4    := $(BUILD)/m4/armfw-m4.elf
+FIRMWARE := $(or $(FIRMWARE_$(TARGET)),$(error TARGET must be linux or m4, got '$(TARGET)'))
 TRACE_OPTS = --viewer $(VIEWER) $(if $(CONNECT),--connect $(CONNECT)) $(if $(CANLOG),--canlog $(CANLOG)) \
              --decimate $(DECIMATE)
 
@@ -72,15 +77,15 @@ test: all test-builds
 
 # make run [MODE=lockstep|realtime] [RTF=1.0] [SCHED=fifo|normal] [RUN=name] [GAINS=preset]
 #          [PAYLOAD=kg] [RRD=file] [VIEWER=auto|none|spawn|web] [CONNECT=url] [CANLOG=file]
-#          [DECIMATE=N]
-run: all
+#          [DECIMATE=N] [TARGET=linux|m4]
+run: all $(FIRMWARE)
 	@ARMHIL_VIEWER=$(VIEWER) ARMHIL_CONNECT=$(CONNECT) ARMHIL_PYTHON=$(BIN)/python \
-	$(NS) run --run $(RUN) -- $(BIN)/armctl run --run $(RUN) \
+	$(NS) run --run $(RUN) -- $(BIN)/armctl run --run $(RUN) --firmware $(FIRMWARE) \
 	    --mode $(MODE) --rtf $(RTF) --sched $(SCHED) --gains $(GAINS) $(if $(PAYLOAD),--payload $(PAYLOAD)) \
 	    $(if $(RRD),--rrd $(RRD)) $(TRACE_OPTS)
 
-demo: all
-	$(BIN)/armctl demo --goals $(GOALS) --summary $(SUMMARY) --gains $(GAINS) \
+demo: all $(FIRMWARE)
+	$(BIN)/armctl demo --firmware $(FIRMWARE) --goals $(GOALS) --summary $(SUMMARY) --gains $(GAINS) \
 	    $(if $(PAYLOAD),--payload $(PAYLOAD)) $(if $(RRD),--rrd $(RRD)) \
 	    $(if $(CANLOG),--canlog $(CANLOG))
 

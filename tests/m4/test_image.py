@@ -179,7 +179,7 @@ def test_nothing_may_pull_in_a_heap(tmp_path, m4_elf):
 
 
 def test_image_size_and_stack_figures(m4_elf):
-    sizes = m4._size(m4_elf)
+    sizes = m4.image_size(m4_elf)
     assert 0 < sizes["flash_bytes"] < 1 << 20 and 0 < sizes["ram_bytes"] < 128 << 10
     worst = m4.stack_usage_worst(built("m4"))
     assert worst["function"] and 0 < worst["bytes"] < sizes["stack_bytes"]

@@ -1,0 +1,7 @@
+"""`python -m armhil.m4`: see armhil.m4."""
+
+import sys
+
+from .launcher import main
+
+sys.exit(main())
