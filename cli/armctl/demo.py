@@ -57,7 +57,6 @@ def add_subparser(subparsers):
 
 def _do_demo(args) -> int:
     from armhil.geometry import read_goals
-    from armhil.recording import write_manifest
     from armrig import Rig
 
     check_common(args)
@@ -91,8 +90,7 @@ def _do_demo(args) -> int:
                 listener.on_message_received(msg)
     finally:
         for listener in listeners:
-            listener.stop()
-        write_manifest(rrd, samples=tracer.samples, **tracer.counters())
+            listener.stop()          # the tracer writes the recording's manifest
     ok = all((r["status"] == "reached") if r["expected"] == "reachable" else (r["status"] == "rejected")
              for r in rows)
     summary = {"goals": [{k: r[k] for k in ("goal", "status", "reason", "error_mm", "time_s")}

@@ -88,8 +88,10 @@ def _do_goal(args) -> int:
                           "reason": last.reason if last else None,
                           "state": last.state if last else None,
                           "fault": last.fault if last else None,
-                          "error_mm": last.error_mm if last else None,
-                          "time_s": last.elapsed_s if last else None}))
+                          "error_mm": last.error_mm if last else None,       # GS_ERROR: the firmware's
+                          "error_saturated": last.error_saturated if last else False,
+                          "time_s": last.elapsed_s if last else None,
+                          "time_saturated": last.elapsed_saturated if last else False}))
     if last is None:
         from armhil.client import no_answer
         raise no_answer(f"goal {goal_id}", node, args.timeout)

@@ -27,6 +27,7 @@ EPILOG = """examples:
 
 Where the bus lives in a private network namespace (no vcan0), armctl joins
 the running `make run` stack's namespace by itself (--run NAME picks one).
+Bus options (-i, -c, --node, --run, --timeout) go before or after the subcommand.
 exit codes: 0 done, 1 the firmware said no or did not answer, 2 bad input"""
 
 
@@ -42,13 +43,38 @@ def build_parser() -> Parser:
     return parser
 
 
+#: Bus options (armctl.common.add_bus_options) and whether each takes a value:
+#: given before the subcommand (`armctl --run NAME status`, as most CLIs
+#: allow), they are moved to the end, where the subcommand's parser reads them.
+BUS_OPTIONS = {"-i": True, "--interface": True, "-c": True, "--channel": True, "--node": True,
+               "--run": True, "--timeout": True, "--allow-real-network": False}
+
+
+def bus_options_last(argv: list[str]) -> list[str]:
+    """argv with the bus options that come before the subcommand moved to its end."""
+    moved, rest, k = [], [], 0
+    while k < len(argv):
+        a = argv[k]
+        name = a.split("=", 1)[0]
+        if a in SUBCOMMANDS:
+            return rest + argv[k:] + moved
+        if name in BUS_OPTIONS:
+            takes = BUS_OPTIONS[name] and "=" not in a
+            moved += argv[k:k + 1 + takes]
+            k += 1 + takes
+            continue
+        rest.append(a)
+        k += 1
+    return argv
+
+
 def main(argv=None) -> int:
     if argv is None:
         # As a command: a closed pipe (`armctl status | head -1`) ends armctl
         # quietly, as it ends any Unix tool, instead of with a BrokenPipeError
         # traceback. (Not when called as a function: the caller's process.)
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = bus_options_last(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -56,6 +56,32 @@ def _joints(name: str, joint: int | None) -> list[int]:
     return [joint] if joint is not None else [0, 1, 2]
 
 
+#: Parameters whose limit is another parameter in force: (the other, which
+#: way). No parameter moves another (fw/params.h), so the way out is to
+#: change that one first.
+_BOUND_BY = {"effort_limit": ("i_clamp", "below"), "i_clamp": ("effort_limit", "above")}
+
+
+def _why(bus, node: int, joint: int, args, info) -> str:
+    """Where a refused value breaks a limit set by another parameter: which,
+    its value in force, and what to do."""
+    from armhil.client import get_param
+
+    other = _BOUND_BY.get(args.name)
+    if other is None:
+        return ""
+    name, side = other
+    try:
+        v = get_param(bus, node, joint, name, seq=60 + joint, timeout_s=args.timeout)["value"]
+    except ArmhilError:
+        return ""
+    if (side == "below" and args.value < v) or (side == "above" and args.value > v):
+        unit = info[name].unit
+        return (f": {side} joint {joint}'s {name} in force ({v:g} {unit}); change {name} first "
+                f"(armctl param set {name} {args.value:g} --joint {joint})")
+    return ""
+
+
 def _do_param(args) -> int:
     from armhil import fwcore
     from armhil.client import get_param, param_value_q16, set_param
@@ -82,7 +108,8 @@ def _do_param(args) -> int:
                 r = set_param(bus, node, j, args.name, args.value, seq=40 + j, timeout_s=args.timeout)
                 if r["result"] != "ok":
                     raise RejectedError(f"{args.name}={args.value:g} (joint {j}) refused: "
-                                        f"{r['result']} (active value {r['value']:g})")
+                                        f"{r['result']} (active value {r['value']:g})"
+                                        + _why(bus, node, j, args, info))
             else:
                 r = get_param(bus, node, j, args.name, seq=50 + j, timeout_s=args.timeout)
                 if r["result"] != "ok":

@@ -146,7 +146,6 @@ def _do_run(args) -> int:
     from armproto.bus import open_bus
     from armhil.events import EventReporter
     from armhil.launch import Stack
-    from armhil.recording import write_manifest
     from armhil.rundir import new_session, point_latest, run_name
 
     check_common(args)
@@ -220,14 +219,12 @@ def _do_run(args) -> int:
     finally:
         stack.stop()
         for listener in listeners:
-            listener.stop()
+            listener.stop()          # the tracer writes the recording's manifest
         bus.shutdown()
-        write_manifest(rrd, samples=tracer.samples, **tracer.counters())
         wall = time.monotonic() - t_wall
         sim = (reporter.clock.step or 0) * DT_S
         print(f"armhil: stopped after {sim:.1f} s simulated in {wall:.1f} s "
-              f"(real-time factor {sim / wall if wall > 0 else 0:.3f}"
-              + (f", lowest {reporter.rtf_min:.2f}" if reporter.rtf_min is not None else "") + "); "
+              f"({reporter.rtf_summary(sim, wall)}); "
               f"faults: {', '.join(reporter.faults) or 'none'}; firmware deadline misses "
               f"{reporter.misses_total}; plant late ticks {reporter.late_total}, slips "
               f"{reporter.slips_total}\n"

@@ -54,23 +54,40 @@ class GoalEvent:
     wall_time: float
     state: str = "ENABLED"  # the firmware's state when it sent this status
     fault: str = "NONE"     # its latched fault then
+    error_saturated: bool = False     # GS_ERROR at its largest value: at least that far
+    elapsed_saturated: bool = False   # GS_ELAPSED at its largest value: at least that long
+
+    def error_words(self) -> str:
+        """GS_ERROR as a person should read it: the firmware's own figure (its
+        kinematics of the measured joints, when it sent the status), '>= ...'
+        where the 16-bit field is saturated."""
+        if self.error_mm is None:
+            return "n/a"
+        return (f">= {GOAL_ERROR_MAX_MM:g}" if self.error_saturated else f"{self.error_mm:.2f}") + " mm"
+
+    def elapsed_words(self) -> str:
+        if self.elapsed_s is None:
+            return "n/a"
+        return (f">= {GOAL_ELAPSED_MAX_S:g}" if self.elapsed_saturated else f"{self.elapsed_s:.3f}") + " s"
 
     def describe(self) -> str:
         """The event in words, with the way out when the firmware said no."""
         from .explain import fault_text, not_enabled, way_out
 
+        after = (f"{self.error_words()} from the goal by the firmware's kinematics, "
+                 f"{self.elapsed_words()} after acceptance")
         if self.status == "accepted":
             return "accepted"
         if self.status == "reached":
-            return f"reached: error {self.error_mm:.2f} mm after {self.elapsed_s:.3f} s"
+            return f"reached: {after}"
         if self.reason == "fault":
-            return (f"aborted by fault {self.fault}: {fault_text(self.fault)}; error "
-                    f"{self.error_mm:.2f} mm after {self.elapsed_s:.3f} s. Way out: {way_out('FAULT')}")
+            return (f"aborted by fault {self.fault}: {fault_text(self.fault)}; {after}. "
+                    f"Way out: {way_out('FAULT')}")
         if self.reason == "wrong_state":
             return f"{self.status}: {not_enabled(self.state, self.fault)}"
         if self.status == "aborted":
             why = self.reason or "superseded by a newer goal or joint target"
-            return f"aborted ({why}): error {self.error_mm:.2f} mm after {self.elapsed_s:.3f} s"
+            return f"aborted ({why}): {after}"
         return f"{self.status}: {self.reason}"
 
 
@@ -106,18 +123,26 @@ def goal_frame(node: int, goal_id: int, xyz, branch: str = "nearest",
                   GOAL_MOVE_TIME=round(move_time_s / MOVE_TIME_STEP_S) * MOVE_TIME_STEP_S)
 
 
+#: GOAL_STATUS's largest error and time (dbc/arm.dbc): a value there is saturated.
+GOAL_ERROR_MAX_MM = float(signal("GOAL_STATUS", "GS_ERROR").maximum)
+GOAL_ELAPSED_MAX_S = float(signal("GOAL_STATUS", "GS_ELAPSED").maximum)
+
+
 def goal_event(sig: dict) -> GoalEvent:
     status = STATUS_NAMES.get(int(sig["GS_STATUS"]), str(sig["GS_STATUS"]))
     reason = int(sig["GS_REASON"])
     final = status in ("reached", "aborted")
+    err, took = float(sig["GS_ERROR"]), float(sig["GS_ELAPSED"])
     return GoalEvent(
         goal_id=int(sig["GS_GOAL_ID"]), status=status,
         reason=reason_name(reason) if reason else None,
-        error_mm=float(sig["GS_ERROR"]) if final else None,
-        elapsed_s=float(sig["GS_ELAPSED"]) if final else None,
+        error_mm=err if final else None,
+        elapsed_s=took if final else None,
         wall_time=time.monotonic(),
         state=name_of("GOAL_STATUS", "GS_STATE", sig.get("GS_STATE", 2)),
-        fault=name_of("GOAL_STATUS", "GS_FAULT", sig.get("GS_FAULT", 0)))
+        fault=name_of("GOAL_STATUS", "GS_FAULT", sig.get("GS_FAULT", 0)),
+        error_saturated=final and err >= GOAL_ERROR_MAX_MM,
+        elapsed_saturated=final and took >= GOAL_ELAPSED_MAX_S)
 
 
 _FIRMWARE_FRAMES = frozenset(m.name for m in db().messages if "FIRMWARE" in m.senders)

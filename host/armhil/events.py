@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import time
 
-from armproto.dbc import name_of
+from armproto import config
+from armproto.dbc import name_of, signal
 from armproto.ticks import DT_S, TickClock
 
 from .client import PARAMS, fault_name, goal_event
@@ -19,6 +20,15 @@ QUIET_S = 5.0
 RTF_WARN = 0.9
 #: Real time: a torque older than this many ticks is worth a line.
 AGE_WARN = 3
+#: Simulated time between two PLANT_STATUS heartbeats (configs/rates.toml).
+STATUS_WINDOW_S = 1.0 / float(config.rates()["status_hz"])
+#: PL_RTF's largest value (dbc/arm.dbc): at it the field is saturated.
+RTF_MAX = float(signal("PLANT_STATUS", "PL_RTF").maximum)
+
+
+def rtf_words(rtf: float) -> str:
+    """A real-time factor as the PL_RTF field can tell it."""
+    return f">= {RTF_MAX:g}" if rtf >= RTF_MAX else f"{rtf:.2f}"
 
 
 class EventReporter:
@@ -33,12 +43,17 @@ class EventReporter:
             for j, v in enumerate((gains or {}).get(k, [])):
                 self.params[(j, k)] = float(v)
         self._param_names = names
+        self._requests: dict[int, str] = {}     # PS_SEQ/PG_SEQ -> "set" | "get"
         self.deadline_misses = None   # FS_DEADLINE_MISSES last seen (wraps at 256)
         self.misses_total = 0
         self.plant_last: dict | None = None
         self.plant_status: dict | None = None   # the last PLANT_STATUS, in words
         self.slips_total = self.late_total = 0
         self.rtf_min = None
+        # the plant's PLANT_STATUS windows (paced or real time): simulated and
+        # wall seconds, so that the whole and its lowest window come from the
+        # same windows (the whole can never be below its lowest)
+        self.windows_sim_s = self.windows_wall_s = 0.0
         self.faults: list[str] = []
         self._last_said: dict[str, float] = {}
         self._pending: dict[str, int] = {"misses": 0, "late": 0, "slips": 0}
@@ -60,9 +75,19 @@ class EventReporter:
         p = self.plant_status or {}
         parts = [f"firmware deadline misses {self.misses_total}"]
         if p:
-            parts.append(f"plant real-time factor {p['rtf']:.2f}, fell behind {self.slips_total} "
+            parts.append(f"plant real-time factor {rtf_words(p['rtf'])}, fell behind {self.slips_total} "
                          f"time(s), oldest torque applied {p['age']} tick(s)")
         return "; ".join(parts)
+
+    def rtf_summary(self, sim_s: float, wall_s: float) -> str:
+        """The run's real-time factor: over the plant's own heartbeat windows
+        where it reported them (paced, real time), with the lowest of those
+        same windows; else simulated over wall time."""
+        if self.windows_wall_s > 0:
+            whole = self.windows_sim_s / self.windows_wall_s
+            return (f"real-time factor {rtf_words(whole)} over the plant's "
+                    f"{self.windows_sim_s:.1f} s of reported windows, lowest {rtf_words(self.rtf_min)}")
+        return f"real-time factor {sim_s / wall_s if wall_s > 0 else 0:.3f} (simulated / wall time)"
 
     # -- frames --------------------------------------------------------------------------
     def feed(self, name: str, sig: dict) -> list[str]:
@@ -107,14 +132,25 @@ class EventReporter:
         self.goals[ev.goal_id] = ev.status
         return [f"{self._t()} goal {ev.goal_id}: {ev.describe()}"]
 
+    # PARAM_ACK answers PARAM_SET and PARAM_GET alike; the request's sequence
+    # number (the host's frames are on the bus too) tells a read from a change
+    def _on_param_set(self, sig) -> list[str]:
+        self._requests[int(sig["PS_SEQ"])] = "set"
+        return []
+
+    def _on_param_get(self, sig) -> list[str]:
+        self._requests[int(sig["PG_SEQ"])] = "get"
+        return []
+
     def _on_param_ack(self, sig) -> list[str]:
         if int(sig["PA_RESULT"]) != 0:
             return []
         key = (int(sig["PA_JOINT"]), self._param_names.get(int(sig["PA_PARAM"]), str(sig["PA_PARAM"])))
         value = float(sig["PA_VALUE"])
-        if self.params.get(key) == value:
-            return []
+        was = self.params.get(key)
         self.params[key] = value
+        if self._requests.pop(int(sig["PA_SEQ"]), None) == "get" or was == value:
+            return []          # a read, or a value already in force: no change to report
         return [f"{self._t()} parameter: joint {key[0]} {key[1]} = {value:g}"]
 
     def _on_plant_status(self, sig) -> list[str]:
@@ -130,12 +166,15 @@ class EventReporter:
                     self.late_total += d
                 else:
                     self.slips_total += d
-            if mode != "LOCKSTEP" and rtf > 0 and self.state == "ENABLED":
+            if mode != "LOCKSTEP" and rtf > 0:
                 self.rtf_min = rtf if self.rtf_min is None else min(self.rtf_min, rtf)
+                window = STATUS_WINDOW_S
+                self.windows_sim_s += window
+                self.windows_wall_s += window / rtf
         self.plant_last = cur
         if (self._pending["slips"] or (mode == "PACED" and rtf < RTF_WARN)) and not self._quiet("plant"):
             slips = self._pending["slips"]
-            out.append(f"{self._t()} plant: real-time factor {rtf:.2f}"
+            out.append(f"{self._t()} plant: real-time factor {rtf_words(rtf)}"
                        + (f", fell behind {slips} time(s)" if slips else "")
                        + ": the machine is busy"
                        + ("; simulated time runs slower, the loop stays closed each tick"

@@ -477,6 +477,7 @@ class ParamLimits:
 
 
 _NOTES = ((0x01, "0 or 1"), (0x02, "whole numbers"), (0x04, "at most the joint's effort_limit"),
+          (0x20, "at least the joint's i_clamp (lower i_clamp first)"),
           (0x08, "at most the joint's effort ceiling"), (0x10, "at most the control rate / 2"))
 
 

@@ -96,7 +96,7 @@ class MonitorState:
             if ev.reason:
                 text += f" ({ev.reason})"
             if ev.error_mm is not None:
-                text += f", error {ev.error_mm:.2f} mm after {ev.elapsed_s:.3f} s"
+                text += f", {ev.error_words()} (firmware) after {ev.elapsed_words()}"
             out.append(text)
         else:
             out.append("goal: none seen")

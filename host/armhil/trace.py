@@ -446,11 +446,6 @@ class Tracer(can.Listener):
                 "buffered": self._buffered(), "lost": self.lost(),
                 "encoder_gaps": self.encoder_gaps, "events": self.events}
 
-    def log_goal(self, xyz, status: str):
-        """Compatibility with the stack's demo loop: a goal it judged. The
-        goal's own events come from the bus (CART_GOAL, GOAL_STATUS)."""
-        self._text(f"demo: goal {list(xyz)} ended {status}", "DEBUG")
-
     def stop(self):            # can.Listener
         self.close()
 
@@ -467,6 +462,12 @@ class Tracer(can.Listener):
             pass
         self.rec.disconnect()
         self.plan.stop_viewer()
+        if self.plan.rrd_path is not None and Path(self.plan.rrd_path).exists():
+            # whoever closes a recording writes its manifest (armhil.recording):
+            # every command's recording then passes `armctl verify`
+            from .recording import write_manifest
+
+            write_manifest(self.plan.rrd_path, samples=self.samples, **self.counters())
 
 
 def open_tracer(rrd_path: str | Path | None, viewer: str = "none", connect_url: str | None = None,

@@ -142,6 +142,8 @@ def test_torque_saturation_after_exactly_its_time(plant):
     answers at the limit the next tick is stopped (saturation is the PID's
     output, so a tick's check sees the ticks before it)."""
     plant.boot()
+    # effort_limit may not go below i_clamp (neither moves the other): the clamp first
+    assert set_param(plant.bus, 1, 0, "i_clamp", 100.0) == {"result": "ok", "value": 100.0}
     assert set_param(plant.bus, 1, 0, "effort_limit", 100.0) == {"result": "ok", "value": 100.0}
     plant.bus.send(joint_target_frame(1, [0.2, 0.6, -1.2], "step", 4))
     at_limit = []

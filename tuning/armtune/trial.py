@@ -137,10 +137,19 @@ def failed_result(spec: dict, reason: str, kind: str = "infrastructure") -> dict
                     "frames_ours": None, "firmware_counters": {}}}
 
 
-def main() -> int:
+def main(argv=None) -> int:
     """`python -m armtune.trial`: one trial spec (JSON) on stdin, its result
     (JSON) on stdout, run in a private network namespace of its own."""
-    spec = json.loads(sys.stdin.read())
+    import argparse
+
+    argparse.ArgumentParser(prog="python -m armtune.trial", description=main.__doc__ + (
+        " A Ray task of `armctl sweep --ray` runs it; a spec is armtune.spec.make_spec()'s dict."
+    )).parse_args(argv)
+    try:
+        spec = json.loads(sys.stdin.read())
+    except ValueError as e:
+        print(f"python -m armtune.trial: stdin is not a trial spec (JSON): {e}", file=sys.stderr)
+        return 2
     try:
         netns.enter()
         result = run_trial(spec)

@@ -236,7 +236,8 @@ static void problem(report_t *r, const char *field, int joint, const char *reaso
 }
 
 /* Why a parameter's value is refused under cfg (fw_param_check said so). */
-static const char *param_why(const fw_ctrl_cfg_t *cfg, const fw_param_info_t *pi, uint32_t v)
+static const char *param_why(const fw_ctrl_cfg_t *cfg, const fw_param_info_t *pi, unsigned j,
+                             uint32_t v)
 {
     if (v < pi->min_q16 || v > pi->max_q16) {
         return "outside its range";
@@ -249,6 +250,9 @@ static const char *param_why(const fw_ctrl_cfg_t *cfg, const fw_param_info_t *pi
     }
     if (pi->flags & FW_PARAM_F_MAX_EFFORT) {
         return "above the joint's effort_limit";
+    }
+    if ((pi->flags & FW_PARAM_F_MIN_I_CLAMP) && v < (uint32_t)cfg->params.pid[j].i_clamp_nm_q16) {
+        return "below the joint's i_clamp";
     }
     if (pi->flags & FW_PARAM_F_MAX_CEILING) {
         return "above the joint's effort_max";
@@ -304,7 +308,7 @@ unsigned fw_ctrl_cfg_check(const fw_ctrl_cfg_t *cfg, fw_cfg_problem_t *out, unsi
             uint32_t v = 0;
             (void)fw_param_get(&cfg->params, j, (uint8_t)id, &v);
             if (fw_param_check(cfg, &cfg->params, j, (uint8_t)id, v) != FW_PARAM_OK) {
-                problem(&r, pi.name, pi.per_joint ? (int)j : -1, param_why(cfg, &pi, v));
+                problem(&r, pi.name, pi.per_joint ? (int)j : -1, param_why(cfg, &pi, j, v));
             }
         }
     }

@@ -40,7 +40,8 @@ static const row_t ROWS[FW_PARAM_COUNT] = {
     [FW_PARAM_I_CLAMP] = {{"i_clamp", "N*m", true, 0, Q16(FW_EFFORT_MAX_NM),
                            FW_PARAM_F_MAX_EFFORT}, PID(i_clamp_nm_q16), STORE_Q16},
     [FW_PARAM_EFFORT_LIMIT] = {{"effort_limit", "N*m", true, 1, Q16(FW_EFFORT_MAX_NM),
-                                FW_PARAM_F_MAX_CEILING}, PID(effort_nm_q16), STORE_Q16},
+                                FW_PARAM_F_MAX_CEILING | FW_PARAM_F_MIN_I_CLAMP},
+                               PID(effort_nm_q16), STORE_Q16},
     [FW_PARAM_D_FILTER_HZ] = {{"d_filter_hz", "Hz", true, 0, Q16(10000),
                                FW_PARAM_F_WHOLE | FW_PARAM_F_MAX_NYQUIST},
                               (uint16_t)offsetof(fw_ctrl_params_t, d_filter_hz[0]),
@@ -106,6 +107,7 @@ fw_param_result_t fw_param_check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_params_
     ok = ok && (!(f & FW_PARAM_F_WHOLE) || (v & 0xFFFFu) == 0u);
     ok = ok && (!(f & FW_PARAM_F_MAX_EFFORT) || v <= (uint32_t)p->pid[j].effort_nm_q16);
     ok = ok && (!(f & FW_PARAM_F_MAX_CEILING) || v <= (uint32_t)cfg->effort_max_nm_q16[j]);
+    ok = ok && (!(f & FW_PARAM_F_MIN_I_CLAMP) || v >= (uint32_t)p->pid[j].i_clamp_nm_q16);
     ok = ok && (!(f & FW_PARAM_F_MAX_NYQUIST) || (v >> 16) <= cfg->rate_hz / 2u);
     return ok ? FW_PARAM_OK : FW_PARAM_OUT_OF_RANGE;
 }
@@ -136,9 +138,7 @@ fw_param_result_t fw_param_set(const fw_ctrl_cfg_t *cfg, fw_ctrl_params_t *p, ui
     }
     (void)fw_param_put(p, joint, param, v);
     /* what follows from the new value */
-    if (param == FW_PARAM_EFFORT_LIMIT && p->pid[joint].i_clamp_nm_q16 > p->pid[joint].effort_nm_q16) {
-        p->pid[joint].i_clamp_nm_q16 = p->pid[joint].effort_nm_q16;
-    } else if (param == FW_PARAM_D_FILTER_HZ) {
+    if (param == FW_PARAM_D_FILTER_HZ) {
         p->pid[joint].d_alpha_q16 = fw_pid_alpha_q16(p->d_filter_hz[joint], cfg->rate_hz);
     }
     return FW_PARAM_OK;

@@ -115,6 +115,9 @@ static void print_range(FILE *to, const row_info_t *ri)
     if (ri->param_flags & FW_PARAM_F_MAX_CEILING) {
         fputs(", at most the joint's --effort", to);
     }
+    if (ri->param_flags & FW_PARAM_F_MIN_I_CLAMP) {
+        fputs(", at least the joint's --i-clamp", to);
+    }
     if (ri->param_flags & FW_PARAM_F_MAX_NYQUIST) {
         fputs(", at most --rate / 2", to);
     }

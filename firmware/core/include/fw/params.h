@@ -68,6 +68,8 @@ typedef struct {
 #define FW_PARAM_F_MAX_EFFORT  0x04u /* <= the joint's EFFORT_LIMIT in force */
 #define FW_PARAM_F_MAX_CEILING 0x08u /* <= the joint's effort_max (fw_ctrl_cfg_t) */
 #define FW_PARAM_F_MAX_NYQUIST 0x10u /* <= rate_hz / 2 */
+#define FW_PARAM_F_MIN_I_CLAMP 0x20u /* >= the joint's I_CLAMP in force: a change of one
+                                        never moves the other (lower I_CLAMP first) */
 
 /* One row of the table, as fw_param_info() reports it. */
 typedef struct {
@@ -92,9 +94,11 @@ fw_param_result_t fw_param_check(const struct fw_ctrl_cfg *cfg, const fw_ctrl_pa
                                  uint8_t joint, uint8_t param, uint32_t value_q16);
 
 /* Checks, then stores: on FW_PARAM_OK the value is in force in *p, and what
- * follows from it too (d_alpha_q16 for D_FILTER_HZ; a lower EFFORT_LIMIT
- * lowers that joint's I_CLAMP with it). Otherwise *p is unchanged. This is
- * what PARAM_SET does, and what armfw does with its boot options. */
+ * follows from it too (d_alpha_q16 for D_FILTER_HZ). Otherwise *p is
+ * unchanged. No parameter moves another: I_CLAMP <= EFFORT_LIMIT is kept by
+ * refusing a value that would break it (FW_PARAM_F_MAX_EFFORT,
+ * FW_PARAM_F_MIN_I_CLAMP). This is what PARAM_SET does, and what armfw does
+ * with its boot options. */
 fw_param_result_t fw_param_set(const struct fw_ctrl_cfg *cfg, fw_ctrl_params_t *p,
                                uint8_t joint, uint8_t param, uint32_t value_q16);
 
