@@ -36,7 +36,8 @@ def add_subparser(subparsers):
     p.add_argument("--payload", type=finite_float, default=None, metavar="KG",
                    help="end-effector mass, kg (default configs/robot.toml ee_mass_kg)")
     p.add_argument("--spec", default=DEFAULT_SPEC,
-                   help=f"bounds on the step metrics (default {DEFAULT_SPEC!r}; also rise<=S)")
+                   help=f"bounds on the step metrics (default {DEFAULT_SPEC!r}; also rise<=S)"
+                        .replace("%", "%%"))    # argparse formats help with %
     p.add_argument("--trials", type=int, default=40, metavar="N", help="trials per joint (default 40)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="the search's seed (default 0)")
     p.add_argument("--start", default=None, metavar="p=P,i=I,d=D",
