@@ -76,26 +76,71 @@ def _pool_trial(spec: dict) -> dict:
         return failed_result(spec, f"internal error: {type(e).__name__}: {e}")
 
 
-def run_local(specs: list[dict], workers: int | None = None,
-              progress: Progress | None = None) -> list[dict]:
-    """Results in the order of specs, from a pool of `workers` processes."""
+def _executor(workers: int) -> ProcessPoolExecutor:
     import multiprocessing
 
-    workers = max(1, min(workers or default_workers(), len(specs) or 1))
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_init)
+
+
+class LocalPool:
+    """A local pool kept open for many run_local calls (armctl tune asks for
+    dozens of small batches): each worker starts once (a fresh interpreter,
+    its namespace, pybullet) instead of once per batch. A worker runs one
+    trial after another either way, and a result depends only on its spec.
+    A pool whose worker died is replaced at the next call."""
+
+    def __init__(self, workers: int | None = None):
+        self.workers = max(1, workers or default_workers())
+        self._ex: ProcessPoolExecutor | None = None
+
+    def executor(self) -> ProcessPoolExecutor:
+        if self._ex is None:
+            self._ex = _executor(self.workers)
+        return self._ex
+
+    def broken(self) -> None:
+        if self._ex is not None:
+            self._ex.shutdown(wait=False, cancel_futures=True)
+            self._ex = None
+
+    def close(self) -> None:
+        if self._ex is not None:
+            self._ex.shutdown(wait=True)
+            self._ex = None
+
+    def __enter__(self) -> "LocalPool":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def run_local(specs: list[dict], workers: int | None = None,
+              progress: Progress | None = None, pool: LocalPool | None = None) -> list[dict]:
+    """Results in the order of specs, from a pool of `workers` processes
+    (or the open LocalPool `pool`)."""
     results: list[dict | None] = [None] * len(specs)
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
-        futures = {pool.submit(_pool_trial, s): k for k, s in enumerate(specs)}
+    ex = pool.executor() if pool else _executor(max(1, min(workers or default_workers(), len(specs) or 1)))
+    died = False
+    try:
+        futures = {ex.submit(_pool_trial, s): k for k, s in enumerate(specs)}
         for fut in as_completed(futures):
             k = futures[fut]
             try:
                 results[k] = fut.result()
             except BrokenProcessPool as e:
+                died = True
                 results[k] = failed_result(specs[k], f"pool worker died: {e or 'no reason given'}")
             except Exception as e:
                 results[k] = failed_result(specs[k], f"worker error: {type(e).__name__}: {e}")
             if progress:
                 progress(k, results[k])
+    finally:
+        if not pool:
+            ex.shutdown(wait=True)
+        elif died:
+            pool.broken()
     return results  # type: ignore[return-value]
 
 
@@ -146,11 +191,11 @@ def run_ray(specs: list[dict], address: str, workers: int | None = None,
 
 
 def run_trials(specs: list[dict], *, workers: int | None = None, ray: str | None = None,
-               progress: Progress | None = None) -> list[dict]:
+               progress: Progress | None = None, pool: LocalPool | None = None) -> list[dict]:
     """The results of specs, in order: Ray tasks with `ray` (an address or
-    "local"), else the local process pool."""
+    "local"), else the local process pool (`pool`, if one is open)."""
     if not specs:
         return []
     if ray:
         return run_ray(specs, ray, workers, progress)
-    return run_local(specs, workers, progress)
+    return run_local(specs, workers, progress, pool)
