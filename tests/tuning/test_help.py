@@ -17,4 +17,5 @@ def test_help_prints_without_a_traceback(command):
     assert r.returncode == 0, r.stdout + r.stderr
     assert "Traceback" not in r.stderr and "Error" not in r.stderr, r.stderr
     assert r.stdout.startswith(f"usage: armctl {command}"), r.stdout[:200]
-    assert "exit codes:" in r.stdout
+    assert "exit codes" in r.stdout
+    assert "%%" not in r.stdout       # a %% where argparse does not format (description, epilog)

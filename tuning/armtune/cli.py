@@ -35,6 +35,91 @@ def ros_path_for(out: str | None, ros: str | None) -> Path | None:
     return p.with_suffix(".yaml")
 
 
+#: armctl tune's exit codes (host/armhil/cli/tune.py's help says the same).
+EXIT_IMPROVED = 0       # new gains on every tuned joint, no worse than the seed anywhere, spec met
+EXIT_SPEC_NOT_MET = 1   # new gains on every tuned joint, no worse than the seed, short of the spec
+EXIT_BAD_INPUT = 2      # bad input or set-up (ArmhilError's code): nothing written
+EXIT_KEPT_SEED = 3      # on some joint nothing at least as good as the seed: its gains kept
+
+
+def exit_code(report: dict) -> int:
+    if any(e["kept_seed"] for e in report["joints"]):
+        return EXIT_KEPT_SEED
+    return EXIT_IMPROVED if all(e["meets_spec"] for e in report["joints"]) else EXIT_SPEC_NOT_MET
+
+
+def _gc(v: bool) -> str:
+    return "gc on" if v else "gc off"
+
+
+#: result key -> how the summary names it, and its unit
+_NAMES = {"rise_s": ("rise", " s"), "overshoot_pct": ("overshoot", " %"), "settling_s": ("settling", " s"),
+          "sse_mrad": ("sse", " mrad"), "status": ("status", "")}
+
+
+def _v(key: str, v) -> str:
+    return "n/a" if v is None else f"{v:g}{_NAMES[key][1]}" if isinstance(v, (int, float)) else str(v)
+
+
+def _by_metric(items: list[dict]) -> str:
+    """[{metric, gravity_comp}] -> "rise (gc on, off), sse (gc on)"."""
+    out: dict[str, list[str]] = {}
+    for b in items:
+        out.setdefault(b["metric"], []).append("on" if b["gravity_comp"] else "off")
+    return ", ".join(f"{_NAMES[k][0]} (gc {', '.join(sorted(set(v), reverse=True))})"
+                     for k, v in sorted(out.items(), key=lambda kv: list(_NAMES).index(kv[0])))
+
+
+def _worse(items: list[dict], j: int, seed: str) -> str:
+    def one(w):
+        whose = "" if w["joint"] == j else f"joint {w['joint']}'s step "
+        return (f"worse on {whose}{_NAMES[w['metric']][0]} ({_gc(w['gravity_comp'])}): "
+                f"{_v(w['metric'], w['candidate'])} vs {_v(w['metric'], w['seed'])} ({seed})")
+    return "; ".join(one(w) for w in items)
+
+
+def summary(report: dict) -> list[str]:
+    """What armctl tune prints per joint: the gains written, and why."""
+    g, seed = report["gains"], report["seed_preset"]
+    out = []
+    for e in report["joints"]:
+        j = e["joint"]
+        gains = f"p {g['p'][j]:g}, i {g['i'][j]:g}, d {g['d'][j]:g}, i_clamp {g['i_clamp'][j]:g}"
+        spec = "spec met" if e["meets_spec"] else "spec not met"
+        if not e["kept_seed"]:
+            out.append(f"  joint {j}: new gains {gains} (trial {e['best_trial']}, J {e['inertia_kgm2']:g} "
+                       f"kg*m^2, {spec}): no worse than {seed} on any metric, better on "
+                       + _by_metric(e["better_on"]))
+        else:
+            r = e["rejected"]
+            where = ("in its search" if e["kept_at"] == "search"
+                     else "re-measured side by side with the whole preset")
+            out.append(f"  joint {j}: kept {seed}'s gains {gains} ({spec}): nothing at least as good found "
+                       f"{where}; the best candidate (trial {r['trial']}: p {r['p']:g}, i {r['i']:g}, "
+                       f"d {r['d']:g}, i_clamp {r['i_clamp']:g}) is")
+            if e["blocked_by"]:
+                for b in e["blocked_by"]:
+                    out.append("    " + _worse([b], j, seed))
+            else:
+                out.append(f"    no better than {seed} on any metric (equal within the ties)")
+        skip = 1 if e["kept_at"] == "side by side" else 0     # the best candidate, above
+        for t in e.get("turned_down", [])[skip:]:
+            out.append(f"    trial {t['trial']} (p {t['p']:g}, i {t['i']:g}, d {t['d']:g}, i_clamp "
+                       f"{t['i_clamp']:g}) turned down side by side: " + _worse(t["worse"], j, seed))
+        for a in e.get("at_limit", []):
+            if "trials_clipped" in a:
+                out.append(f"    {a['gain']} {a['value']:g} is {a['why']}: "
+                           f"{a['trials_clipped']} of {a['trials']} trials asked for more")
+            else:
+                out.append(f"    the search ended at {a['why']} ({a['gain']} {a['value']:g})")
+        if "start" in e:
+            s = e["start"]
+            out.append(f"    start p {s['p']:g}, i {s['i']:g}, d {s['d']:g}: {s['status']}"
+                       + (f" ({s['reason']})" if s["reason"] else "") + f", cost {s['cost']:.3f}, spec "
+                       + ("met" if s["meets_spec"] else "not met"))
+    return out
+
+
 def do_tune(args) -> int:
     from . import tuner
     from .score import parse_spec
@@ -59,9 +144,16 @@ def do_tune(args) -> int:
                             start=tuner.parse_start(args.start) if args.start else None,
                             gc=args.gc, amplitude=args.amplitude, window_s=args.window,
                             batch=args.batch, workers=_workers(args), ray=args.ray)
-    total = len(joints) * (1 + args.trials + (1 if args.start else 0)) + 4
+    # identification (+ start), per joint the seed's step and the trials, the side by side;
+    # a joint that goes back to the seed's gains there adds a run of the preset (2 trials)
+    total = len(joints) * (2 + args.trials + (1 if args.start else 0)) + 4
     bar = Progress(total, "tune")
-    opt.on_trial = bar
+
+    def on_trial(what, r):
+        if what == "compare" and bar.n >= bar.total:
+            bar.grow(2)
+        bar(what, r)
+    opt.on_trial = on_trial
     try:
         report = tuner.tune(opt)
     finally:
@@ -73,31 +165,32 @@ def do_tune(args) -> int:
     ros = ros_path_for(args.out, args.ros)
     if ros:
         _write(ros, tuner.ros_yaml(report))
-    g = report["gains"]
-    print(f"armctl tune: payload {payload:g} kg, spec {report['spec']}, seed {args.seed}")
-    for e in report["joints"]:
-        j = e["joint"]
-        print(f"  joint {j}: p {g['p'][j]:g}, i {g['i'][j]:g}, d {g['d'][j]:g}, i_clamp {g['i_clamp'][j]:g} "
-              f"(J {e['inertia_kgm2']:g} kg*m^2, trial {e['best_trial']}, spec "
-              f"{'met' if e['meets_spec'] else 'NOT met'})")
-        if "start" in e:
-            s = e["start"]
-            print(f"    start p {s['p']:g}, i {s['i']:g}, d {s['d']:g}: {s['status']}"
-                  + (f" ({s['reason']})" if s["reason"] else "") + f", cost {s['cost']:.3f}, spec "
-                  + ("met" if s["meets_spec"] else "not met"))
+    print(f"armctl tune: payload {payload:g} kg, spec {report['spec']}, gc {report['gravity_comp']}, "
+          f"{report['trials_per_joint']} trials per joint, seed {args.seed}")
+    print("\n".join(summary(report)))
     print()
     print(tuner.markdown(report))
-    v = report["side_by_side"]["verdict"]
-    print(f"\nversus {report['seed_preset']}: "
-          + ("at least as good on every metric and faster settling, every joint and setting"
-             if v["all_ok"] else "not better everywhere: " + "; ".join(
-                 f"joint {c['joint']} gc {'on' if c['gravity_comp'] else 'off'}: worse on "
-                 f"{', '.join(c['worse_on']) or '-'}" + ("" if c["better_settling"] else ", settling not shorter")
-                 for c in v["cases"] if not c["ok"])))
+    acc = report["acceptance"]
+    modes = ", ".join(_gc(m) for m in acc["gravity_comp"])
+    bad = [c for c in report["side_by_side"]["verdict"]["cases"] if c["judged"] and not c["ok"]]
+    print(f"\nversus {report['seed_preset']}, both run again side by side (one lockstep run each per gc "
+          f"setting: the same spec gives the same result), {modes}, overshoot up to "
+          f"{acc['overshoot_allowance_pct']:g} % counted as no worse: "
+          + ("no worse on any metric, every joint" if not bad else "worse: " + "; ".join(
+              f"joint {c['joint']} {_gc(c['gravity_comp'])} on {', '.join(c['worse_on'])}" for c in bad))
+          + (f" (after {acc['reruns']} more run(s) of the preset, a joint turned down each time)"
+             if acc["reruns"] else ""))
     wrote = [p for p in (args.out, ros, args.report) if p]
     if wrote:
         print("wrote " + ", ".join(str(p) for p in wrote))
-    return 0 if all(e["meets_spec"] for e in report["joints"]) else 1
+    code = exit_code(report)
+    kept = [e["joint"] for e in report["joints"] if e["kept_seed"]]
+    print(f"exit {code}: " + {
+        EXIT_IMPROVED: "new gains on every tuned joint, no worse than the seed, spec met",
+        EXIT_SPEC_NOT_MET: "new gains on every tuned joint, no worse than the seed, spec not met on some",
+        EXIT_KEPT_SEED: f"the seed's gains kept on joint {', '.join(map(str, kept))} "
+                        "(nothing at least as good found there)"}[code])
+    return code
 
 
 def do_sweep(args) -> int:

@@ -36,6 +36,14 @@ class Progress:
             self.stream.write(f"[{self.n}{total}] {text}" + (f" {wall:.1f} s" if wall else "") + "\n")
             self.stream.flush()
 
+    def grow(self, n: int) -> None:
+        """n more trials than announced (a run the outcome asked for)."""
+        if self.total is not None:
+            self.total += n
+        if self.bar is not None:
+            self.bar.total = self.total
+            self.bar.refresh()
+
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()

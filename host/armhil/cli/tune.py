@@ -11,6 +11,19 @@ same --seed (and --batch) give the same gains. Writes a gains preset, a ROS
 controller_settings.yaml and a report with the tuned gains next to the
 seed's table for that payload (Table 3 or 8), measured on the same moves.
 
+Never worse than the seed: a joint gets new gains only if they are no worse
+than the seed's table on rise, settling and steady-state error (within what
+the sensor resolves) and on overshoot (or within the spec's overshoot bound,
+5 % without one), with gravity compensation as --gc asks, and better on one
+of them; otherwise it keeps the seed's gains, and the output names the
+metric that blocked it (seed's value, best candidate's). The preset and the
+seed's table are then run again side by side on the same moves (one run
+each: the same trial gives the same result); a joint worse there (its own
+step, or another joint's while it holds) tries its search's next two
+candidates, then goes back to the seed's gains too. A gain the search pushed
+to the top of its range (the firmware's parameter table, or the effort
+limit) is reported.
+
 This module only parses: the work is in the armtune package (imported when
 the command runs), the one layer allowed to use both the host and the plant."""
 
@@ -19,26 +32,38 @@ from __future__ import annotations
 from .common import finite_float
 
 DEFAULT_SPEC = "overshoot<=5%,settling<=0.5s,sse<=0.5mrad"
+DEFAULT_TRIALS = 40
+
+EXIT_CODES = """exit codes (--out is written in 0, 1 and 3, and is never worse than the seed):
+  0  new gains on every tuned joint, no worse than the seed on any metric, and the spec met
+  1  new gains on every tuned joint, no worse than the seed on any metric, the spec not met
+     on some joint (with --spec seed: settling not shorter than the seed's everywhere, e.g.
+     30 kg with gc off, where neither settles)
+  2  bad input or set-up (nothing written)
+  3  the seed's gains kept on some joint: no candidate was at least as good there (the
+     blocking metric is printed); the other joints as in 0 or 1"""
 
 
 def add_subparser(subparsers):
     p = subparsers.add_parser(
         "tune", help="tune PID gains automatically (optuna on lockstep trials)", description=__doc__,
         epilog="examples:\n"
-               "  armctl tune --joint all --payload 30 --trials 60 --seed 1 \\\n"
-               "      --out configs/gains/tuned-30kg.toml --report build/tune-30kg.json\n"
+               "  armctl tune --joint all --payload 30 --seed 1 \\\n"
+               "      --out configs/gains/my-30kg.toml --report build/tune-30kg.json\n"
                "  armctl tune --joint 2 --start p=50,i=0,d=0 --trials 12 --spec 'overshoot<=20%,settling<=1.5s'\n\n"
                "REPORT.json: {\"joints\": [{\"joint\": 0, \"tuned\": {\"p\", \"i\", \"d\", \"i_clamp\", \"rise_s\",\n"
-               "  \"overshoot_pct\", \"settling_s\", \"sse_mrad\"}, \"seed\": {same keys}}, ...], ...}; a metric that\n"
-               "  never happened in the window is null. Metrics are those of the gc setting tuned first.\n"
-               "exit codes: 0 tuned (and the spec met), 1 tuned but the spec not met, 2 bad input")
+               "  \"overshoot_pct\", \"settling_s\", \"sse_mrad\"}, \"seed\": {same keys}, \"kept_seed\",\n"
+               "  \"blocked_by\": [{\"joint\", \"gravity_comp\", \"metric\", \"seed\", \"candidate\"}], \"at_limit\"},\n"
+               "  ...], \"side_by_side\": ..., \"trials\": ...}; a metric that never happened in the window is\n"
+               "  null. Metrics are those of the gc setting tuned first.\n" + EXIT_CODES)
     p.add_argument("--joint", default="all", help="0, 1, 2 or all (default all)")
     p.add_argument("--payload", type=finite_float, default=None, metavar="KG",
                    help="end-effector mass, kg (default configs/robot.toml ee_mass_kg)")
     p.add_argument("--spec", default=DEFAULT_SPEC,
                    help=f"bounds on the step metrics (default {DEFAULT_SPEC!r}; also rise<=S)"
                         .replace("%", "%%"))    # argparse formats help with %
-    p.add_argument("--trials", type=int, default=40, metavar="N", help="trials per joint (default 40)")
+    p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, metavar="N",
+                   help=f"trials per joint (default {DEFAULT_TRIALS})")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="the search's seed (default 0)")
     p.add_argument("--start", default=None, metavar="p=P,i=I,d=D",
                    help="gains to start from (measured and reported; the search starts at the "
