@@ -76,7 +76,7 @@ def test_verdict_judges_only_the_settings_asked_for():
 
 def test_exit_codes():
     def report(*joints):
-        return {"joints": [{"kept_seed": k, "meets_spec": m} for k, m in joints]}
+        return {"joints": [{"kept_seed": k, "meets_bounds": m} for k, m in joints]}
     assert exit_code(report((False, True), (False, True))) == EXIT_IMPROVED == 0
     assert exit_code(report((False, True), (False, False))) == EXIT_SPEC_NOT_MET == 1
     assert exit_code(report((False, True), (True, False))) == EXIT_KEPT_SEED == 3

@@ -36,8 +36,8 @@ def ros_path_for(out: str | None, ros: str | None) -> Path | None:
 
 
 #: armctl tune's exit codes (host/armhil/cli/tune.py's help says the same).
-EXIT_IMPROVED = 0       # new gains on every tuned joint, no worse than the seed anywhere, spec met
-EXIT_SPEC_NOT_MET = 1   # new gains on every tuned joint, no worse than the seed, short of the spec
+EXIT_IMPROVED = 0       # new gains on every tuned joint, no worse than the seed anywhere, in the spec's bounds
+EXIT_SPEC_NOT_MET = 1   # new gains on every tuned joint, no worse than the seed, outside the spec's bounds
 EXIT_BAD_INPUT = 2      # bad input or set-up (ArmhilError's code): nothing written
 EXIT_KEPT_SEED = 3      # on some joint nothing at least as good as the seed: its gains kept
 
@@ -45,7 +45,7 @@ EXIT_KEPT_SEED = 3      # on some joint nothing at least as good as the seed: it
 def exit_code(report: dict) -> int:
     if any(e["kept_seed"] for e in report["joints"]):
         return EXIT_KEPT_SEED
-    return EXIT_IMPROVED if all(e["meets_spec"] for e in report["joints"]) else EXIT_SPEC_NOT_MET
+    return EXIT_IMPROVED if all(e["meets_bounds"] for e in report["joints"]) else EXIT_SPEC_NOT_MET
 
 
 def _gc(v: bool) -> str:
@@ -85,7 +85,8 @@ def summary(report: dict) -> list[str]:
     for e in report["joints"]:
         j = e["joint"]
         gains = f"p {g['p'][j]:g}, i {g['i'][j]:g}, d {g['d'][j]:g}, i_clamp {g['i_clamp'][j]:g}"
-        spec = "spec met" if e["meets_spec"] else "spec not met"
+        spec = ("spec met" if e["meets_spec"] else "spec missed on " + _by_metric(e["misses"])
+                if e["misses"] else "spec not met")
         if not e["kept_seed"]:
             out.append(f"  joint {j}: new gains {gains} (trial {e['best_trial']}, J {e['inertia_kgm2']:g} "
                        f"kg*m^2, {spec}): no worse than {seed} on any metric, better on "
@@ -186,8 +187,9 @@ def do_tune(args) -> int:
     code = exit_code(report)
     kept = [e["joint"] for e in report["joints"] if e["kept_seed"]]
     print(f"exit {code}: " + {
-        EXIT_IMPROVED: "new gains on every tuned joint, no worse than the seed, spec met",
-        EXIT_SPEC_NOT_MET: "new gains on every tuned joint, no worse than the seed, spec not met on some",
+        EXIT_IMPROVED: "new gains on every tuned joint, no worse than the seed, within the spec's bounds",
+        EXIT_SPEC_NOT_MET: "new gains on every tuned joint, no worse than the seed, outside the spec's "
+                           "bounds on some",
         EXIT_KEPT_SEED: f"the seed's gains kept on joint {', '.join(map(str, kept))} "
                         "(nothing at least as good found there)"}[code])
     return code

@@ -56,7 +56,7 @@ from armhil.client import param_range
 
 from . import identify
 from .runner import LocalPool, run_trials
-from .score import CHATTER_NM, FAILED_COST, SEED, meets, parse_spec, spec_text, trial_cost
+from .score import CHATTER_NM, FAILED_COST, SEED, meets, parse_spec, spec_text, trial_cost, violations
 from .trial import GAIN_NAMES, demo_goals, gains_of, make_spec, path_move, step_move
 
 SEED_PRESETS = (("seed-unloaded", 0.01), ("seed-30kg", 30.0))
@@ -166,6 +166,17 @@ def _gains_at_row(r: dict) -> dict:
     return {k: r[k] for k in GAIN_NAMES}
 
 
+def spec_state(status: str, cases: list[dict], spec_of, user: dict) -> dict:
+    """meets_spec: every step within the search's bounds (with "seed", the
+    seed's own step, settling shorter); meets_bounds: within the spec's
+    absolute bounds only (true when it has none); misses: the bounds missed."""
+    misses = [{"gravity_comp": c["gravity_comp"], "metric": k, "value": c.get(k), "bound": spec_of(c)[k]}
+              for c in cases for k, v in violations(c, spec_of(c)).items() if v > 0]
+    ok = status == "ok" and all(c["status"] == "ok" for c in cases)
+    return {"meets_spec": ok and not misses, "meets_bounds": ok and all(meets(c, user) for c in cases),
+            "misses": misses}
+
+
 #: Trials of a joint the side by side may fall back on, in order, when it
 #: turns the chosen one down (before the seed's gains): each costs a run of
 #: the preset (two trials).
@@ -240,7 +251,8 @@ def _tune(opt: TuneOptions, pool: LocalPool | None) -> dict:
         seed_run = run([make_spec(_with_joint(current, j, seed_j), moves_for(j),
                                   payload_kg=opt.payload_kg, label=f"seed joint {j}")], f"joint {j}")[0]
         seed_cases = _cases(seed_run["moves"])
-        bounds = {gc: {k: v for k, v in opt.spec.items() if k != SEED} for gc in modes}
+        user = {k: v for k, v in opt.spec.items() if k != SEED}
+        bounds = {gc: dict(user) for gc in modes}
         if SEED in opt.spec:
             for m in seed_run["moves"]:
                 bounds[m["gravity_comp"]] = seed_bounds(m, bounds[m["gravity_comp"]], opt.window_s)
@@ -281,8 +293,7 @@ def _tune(opt: TuneOptions, pool: LocalPool | None) -> dict:
                     row["cost"] = None
                 else:
                     row["cost"] = round(trial_cost(r, spec_of), 6)
-                    row["meets_spec"] = r["status"] == "ok" and all(
-                        meets(m, spec_of(m)) for m in r["moves"] if m["kind"] == "step")
+                    row.update(spec_state(r["status"], row["cases"], spec_of, user))
                     row["acceptance"] = acceptance(row["cases"], seed_cases, allow)
                     study.tell(t, row["cost"])
                 rows.append(row)
@@ -304,14 +315,13 @@ def _tune(opt: TuneOptions, pool: LocalPool | None) -> dict:
                 alternates.append(r)
         for r in {id(r): r for r in [best, *ranked[:1], *alternates]}.values():
             r["at_limit"] = at_limits(r, rows, lim, effort[j], dists)
-        seed_meets = seed_run["status"] == "ok" and all(
-            meets(m, spec_of(m)) for m in seed_run["moves"] if m["kind"] == "step")
+        seed_state = spec_state(seed_run["status"], seed_cases, spec_of, user)
         current = _with_joint(current, j, chosen or seed_j)
         entry = {"joint": j, "inertia_kgm2": round(J, 4),
                  "bounds": [{"gravity_comp": gc, **b} for gc, b in bounds.items()], "first_point": {k: round(v, 4) for k, v in first.items()},
                  "best_trial": chosen["trial"] if chosen else None, "search_best_trial": best["trial"],
-                 "meets_spec": bool(chosen.get("meets_spec")) if chosen else seed_meets,
-                 "seed_meets_spec": seed_meets, "kept_seed": chosen is None,
+                 **{k: (chosen or seed_state)[k] for k in ("meets_spec", "meets_bounds", "misses")},
+                 "seed_spec_state": seed_state, "kept_seed": chosen is None,
                  "kept_at": None if chosen else "search",
                  "better_on": chosen["acceptance"]["better"] if chosen else [],
                  "blocked_by": [] if chosen else [{"joint": j, "stage": "search", **w}
@@ -462,13 +472,13 @@ def accept(gains: dict, seed_name: str, opt: TuneOptions, entries: list[dict], t
             if queue[j]:
                 alt = rows[(j, queue[j].pop(0))]
                 e.update(best_trial=alt["trial"], better_on=alt["acceptance"]["better"],
-                         meets_spec=bool(alt.get("meets_spec")), at_limit=alt["at_limit"],
+                         **{k: alt[k] for k in ("meets_spec", "meets_bounds", "misses")}, at_limit=alt["at_limit"],
                          tuned_cases=alt["cases"])
                 gains = _with_joint(gains, j, alt)
             else:
                 first = e["turned_down"][0]
                 e.update(kept_seed=True, kept_at="side by side", better_on=[], best_trial=None,
-                         meets_spec=e["seed_meets_spec"], tuned_cases=e["seed_cases"],
+                         **e["seed_spec_state"], tuned_cases=e["seed_cases"],
                          rejected={k: first[k] for k in (*GAIN_NAMES, "trial")},
                          at_limit=rows[(j, first["trial"])]["at_limit"],
                          blocked_by=[{"stage": "side by side", **w} for w in first["worse"]])

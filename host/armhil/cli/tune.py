@@ -35,10 +35,10 @@ DEFAULT_SPEC = "overshoot<=5%,settling<=0.5s,sse<=0.5mrad"
 DEFAULT_TRIALS = 40
 
 EXIT_CODES = """exit codes (--out is written in 0, 1 and 3, and is never worse than the seed):
-  0  new gains on every tuned joint, no worse than the seed on any metric, and the spec met
-  1  new gains on every tuned joint, no worse than the seed on any metric, the spec not met
-     on some joint (with --spec seed: settling not shorter than the seed's everywhere, e.g.
-     30 kg with gc off, where neither settles)
+  0  new gains on every tuned joint, no worse than the seed on any metric and better on one,
+     within the spec's bounds (the word seed asks for that much; its stricter aim, settling
+     shorter everywhere, is printed as "spec met" or what it missed)
+  1  as 0, but outside a bound of the spec (e.g. settling<=0.5s) on some joint
   2  bad input or set-up (nothing written)
   3  the seed's gains kept on some joint: no candidate was at least as good there (the
      blocking metric is printed); the other joints as in 0 or 1"""
