@@ -31,7 +31,11 @@ from __future__ import annotations
 
 from .common import finite_float
 
-DEFAULT_SPEC = "overshoot<=5%,settling<=0.5s,sse<=0.5mrad"
+#: The seed's own step per joint and gc setting as the bounds: the search
+#: then aims at what the acceptance checks. Absolute bounds can lead it to
+#: trade a metric the seed is better at for one the spec asks for (at 30 kg
+#: they pushed p and i to the top of their range, worse on sse and overshoot).
+DEFAULT_SPEC = "seed"
 DEFAULT_TRIALS = 40
 
 EXIT_CODES = """exit codes (--out is written in 0, 1 and 3, and is never worse than the seed):
@@ -60,10 +64,14 @@ def add_subparser(subparsers):
     p.add_argument("--payload", type=finite_float, default=None, metavar="KG",
                    help="end-effector mass, kg (default configs/robot.toml ee_mass_kg)")
     p.add_argument("--spec", default=DEFAULT_SPEC,
-                   help=f"bounds on the step metrics (default {DEFAULT_SPEC!r}; also rise<=S)"
-                        .replace("%", "%%"))    # argparse formats help with %
+                   help="bounds on the step metrics, e.g. 'overshoot<=5%%,settling<=0.5s,sse<=0.5mrad,"
+                        "rise<=0.3s', or the word seed: the seed's own step of each joint as the bounds "
+                        "(no worse anywhere, settling shorter). Default seed: the search then aims at "
+                        "what the acceptance checks; absolute bounds can lead it to trade a metric the "
+                        "seed is better at for one the spec asks for, and such gains are then not written")
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, metavar="N",
-                   help=f"trials per joint (default {DEFAULT_TRIALS})")
+                   help=f"trials per joint (default {DEFAULT_TRIALS}: about 4 minutes for three joints, "
+                        "--gc both, on 2 cores)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="the search's seed (default 0)")
     p.add_argument("--start", default=None, metavar="p=P,i=I,d=D",
                    help="gains to start from (measured and reported; the search starts at the "
