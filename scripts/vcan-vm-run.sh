@@ -6,17 +6,19 @@
 #   vcan0     modprobe vcan, ip link add/up vcan0
 #   bus       armproto.bus picks socketcan:vcan0 by itself (no ARMHIL_* set)
 #   pytest    tests/port/test_can_link.py -k socketcan, round trip not skipped
-#   demo      python -m armhil.stack demo on vcan0, one reachable and one
+#   demo      armctl demo (the rig, --bus auto) on vcan0, one reachable and one
 #             unreachable goal: reached / rejected, firmware and plant on
 #             socketcan:vcan0, frames really crossed vcan0, no send errors
+#   run       armctl run (make run's stack: firmware and plant processes) in
+#             lockstep on vcan0, and `armctl goal --wait` from outside it
 # Prints one PASS/FAIL line per step and a closing "N passed, N failed";
 # exits non-zero when any step failed. Everything is several times slower under
 # TCG (importing python-can ~10 s): the timeouts are generous, nothing is timed.
 #
 # Writes to build/ (mapped read-write into the guest): vcan_goals.csv,
 # vcan_demo.json, vcan_demo.rrd, vcan-pytest.log, vcan-demo.log (and the
-# demo's firmware.log and plant.log where it says), vcan-vm-result.txt;
-# vcan-run/ is the guest's .run/.
+# demo's firmware.log where it says), vcan-run.log, vcan-goal.log,
+# vcan-vm-result.txt; vcan-run/ is the guest's .run/.
 set -u
 cd "$(dirname "$0")/.."
 BIN=${BIN:-.venv/bin}
@@ -95,27 +97,25 @@ printf '1.2,0.5,1.4\n3,1,1\n' > "$BUILD/vcan_goals.csv"
 rm -f "$BUILD/vcan_demo.json" "$BUILD/vcan_demo.rrd"
 before=$(vcan_packets)
 say "demo on vcan0: goals 1.2,0.5,1.4 (reachable) and 3,1,1 (unreachable) (timeout ${DEMO_TIMEOUT} s)"
-timeout -k 30 "$DEMO_TIMEOUT" "$BIN/python" -m armhil.stack demo --goals "$BUILD/vcan_goals.csv" \
-    --summary "$BUILD/vcan_demo.json" --rrd "$BUILD/vcan_demo.rrd" --goal-timeout 900 \
+timeout -k 30 "$DEMO_TIMEOUT" "$BIN/armctl" demo --bus auto --goals "$BUILD/vcan_goals.csv" \
+    --summary "$BUILD/vcan_demo.json" --rrd "$BUILD/vcan_demo.rrd" --logs "$BUILD/demo-logs" \
     > "$BUILD/vcan-demo.log" 2>&1
 rc=$?
 after=$(vcan_packets)
-# the firmware's and plant's logs: where the demo says it put them
+# the firmware's log: where the demo says it put it (the plant runs in the demo's process)
 LOGS=$(sed -n 's/^demo: logs in //p' "$BUILD/vcan-demo.log" | tail -n 1)
 LOGS=${LOGS:-"(the demo printed no log directory)"}
 sed 's/^/  | /' "$BUILD/vcan-demo.log"
-for f in "$LOGS/firmware.log" "$LOGS/plant.log"; do
+for f in "$LOGS/firmware.log"; do
     [ -f "$f" ] && sed "s#^#  | $(basename "$f"): #" "$f"
 done
 say "vcan0 packets rx/tx before the demo: $before, after: $after"
 problems=()
 [ $rc -eq 0 ] || problems+=("exit code $rc$([ $rc -eq 124 ] && echo " (timed out after ${DEMO_TIMEOUT} s)")")
-grep -q '^demo: lockstep stack on socketcan vcan0' "$BUILD/vcan-demo.log" \
-    || problems+=("the demo did not pick socketcan vcan0")
+grep -q '^demo: lockstep rig on socketcan vcan0' "$BUILD/vcan-demo.log" \
+    || problems+=("the demo (its plant) did not pick socketcan vcan0")
 grep -q 'on socketcan:vcan0$' "$LOGS/firmware.log" 2>/dev/null \
     || problems+=("firmware not on socketcan:vcan0")
-grep -q 'bus=socketcan:vcan0' "$LOGS/plant.log" 2>/dev/null \
-    || problems+=("plant not on socketcan:vcan0")
 stop=$(grep 'armfw: stopped:' "$LOGS/firmware.log" 2>/dev/null | tail -n 1)
 case "$stop" in
     *" 0 send errors"*) ;;
@@ -143,6 +143,35 @@ if [ ${#problems[@]} -eq 0 ]; then
     record PASS demo "$verdict; $(( tx1 - tx0 )) frames on vcan0 ($(elapsed "$t0"))"
 else
     record FAIL demo "$(IFS=';'; echo "${problems[*]}") ($BUILD/vcan-demo.log, $LOGS/)"
+fi
+
+# --------------------------------------------------------------------- run
+# make run's stack (firmware and plant as processes) on vcan0, a goal from outside
+t0=$(date +%s)
+say "armctl run in lockstep on vcan0, armctl goal --wait beside it (timeout ${DEMO_TIMEOUT} s)"
+ARMHIL_RUN_ROOT=$BUILD/vcan-run "$BIN/armctl" run --mode lockstep --rtf 0 --viewer none \
+    --rrd "$BUILD/vcan_run.rrd" > "$BUILD/vcan-run.log" 2>&1 &
+run_pid=$!
+problems=()
+for _ in $(seq 1 "$DEMO_TIMEOUT"); do
+    grep -q '^armhil: running' "$BUILD/vcan-run.log" && break
+    kill -0 "$run_pid" 2>/dev/null || break
+    sleep 1
+done
+if grep -q '^armhil: running' "$BUILD/vcan-run.log"; then
+    timeout -k 30 "$DEMO_TIMEOUT" "$BIN/armctl" goal 1.2 0.5 1.4 --wait --timeout 120 \
+        > "$BUILD/vcan-goal.log" 2>&1 || problems+=("armctl goal: $(tail -n 1 "$BUILD/vcan-goal.log")")
+    grep -q 'reached' "$BUILD/vcan-goal.log" || problems+=("the goal was not reached")
+else
+    problems+=("the stack did not come up")
+fi
+kill -TERM "$run_pid" 2>/dev/null; wait "$run_pid"
+sed 's/^/  | /' "$BUILD/vcan-run.log" "$BUILD/vcan-goal.log" 2>/dev/null
+grep -q '^armhil: on socketcan vcan0' "$BUILD/vcan-run.log" || problems+=("the stack did not pick socketcan vcan0")
+if [ ${#problems[@]} -eq 0 ]; then
+    record PASS run "$(grep -m1 reached "$BUILD/vcan-goal.log") ($(elapsed "$t0"))"
+else
+    record FAIL run "$(IFS=';'; echo "${problems[*]}") ($BUILD/vcan-run.log)"
 fi
 
 say "$passed passed, $failed failed"
