@@ -23,6 +23,7 @@
     X(test_ctrl_goals)                     \
     X(test_ctrl_joint_targets)             \
     X(test_ctrl_params)                    \
+    X(test_effort_limit_and_i_clamp)       \
     X(test_kin_edges)                      \
     X(test_fixed_edges)                    \
     X(test_pid_extremes)                   \

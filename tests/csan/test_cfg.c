@@ -72,7 +72,9 @@ void test_cfg_default_and_check(void)
     TH_CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 1u && has_problem(p, 1, "p", 1));
     bad = cfg;
     bad.params.pid[2].i_clamp_nm_q16 = bad.params.pid[2].effort_nm_q16 + 1;
-    TH_CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 1u && has_problem(p, 1, "i_clamp", 2));
+    /* one rule (i_clamp <= effort_limit), broken from both sides */
+    TH_CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 2u && has_problem(p, 2, "i_clamp", 2) &&
+             has_problem(p, 2, "effort_limit", 2));
     bad = cfg;
     bad.kin.q_min_rad_q28[2] = bad.kin.q_max_rad_q28[2] + 1;
     TH_CHECK(fw_ctrl_cfg_check(&bad, p, 8) == 1u && has_problem(p, 1, "joint_min", 2));

@@ -64,3 +64,28 @@ void test_ctrl_params(void)
     TH_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 3, FW_PARAM_P, 1, &active) == FW_PARAM_BAD_JOINT);
     TH_CHECK(fw_ctrl_get_param(&r.cfg, &r.c, 0, FW_PARAM_COUNT, &active) == FW_PARAM_UNKNOWN);
 }
+
+/* No parameter moves another: an effort_limit below the joint's i_clamp is
+ * refused and changes nothing; with i_clamp lowered first it is taken, and
+ * raising it again leaves i_clamp where it was set. */
+void test_effort_limit_and_i_clamp(void)
+{
+    th_t r;
+    th_up(&r, false);
+    uint32_t active = 0, clamp = 0;
+    const uint32_t q100 = (uint32_t)100 << 16, q3000 = (uint32_t)3000 << 16;
+    TH_CHECK(fw_ctrl_get_param(&r.cfg, &r.c, 1, FW_PARAM_I_CLAMP, &clamp) == FW_PARAM_OK);
+    TH_CHECK(clamp > q100, "default i_clamp %u", clamp);
+    TH_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 1, FW_PARAM_EFFORT_LIMIT, q100, &active) ==
+             FW_PARAM_OUT_OF_RANGE);
+    TH_CHECK(fw_ctrl_get_param(&r.cfg, &r.c, 1, FW_PARAM_I_CLAMP, &active) == FW_PARAM_OK &&
+             active == clamp, "i_clamp %u, was %u", active, clamp);
+    TH_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 1, FW_PARAM_I_CLAMP, q100, &active) == FW_PARAM_OK);
+    TH_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 1, FW_PARAM_EFFORT_LIMIT, q100, &active) == FW_PARAM_OK &&
+             active == q100, "effort %u", active);
+    TH_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 1, FW_PARAM_EFFORT_LIMIT, q3000, &active) == FW_PARAM_OK);
+    TH_CHECK(fw_ctrl_get_param(&r.cfg, &r.c, 1, FW_PARAM_I_CLAMP, &active) == FW_PARAM_OK &&
+             active == q100, "i_clamp %u after raising effort_limit", active);
+    TH_CHECK(fw_ctrl_set_param(&r.cfg, &r.c, 1, FW_PARAM_I_CLAMP, q3000 + 65536u, &active) ==
+             FW_PARAM_OUT_OF_RANGE);
+}

@@ -149,7 +149,10 @@ static int apply_field(fw_ctrl_cfg_t *cfg, const armfw_option_t *o, const pendin
     return 0;
 }
 
-static int apply_param(fw_ctrl_cfg_t *cfg, const armfw_option_t *o, uint8_t id, const pending_t *p)
+/* Every joint's value of one parameter option; a refusal is reported (one
+ * line, 2) only with report, else just returned (2) for a second try. */
+static int apply_param(fw_ctrl_cfg_t *cfg, const armfw_option_t *o, uint8_t id, const pending_t *p,
+                       bool report)
 {
     armfw_option_t as = *o;
     as.target = ARMFW_OPT_PARAM;
@@ -162,7 +165,7 @@ static int apply_param(fw_ctrl_cfg_t *cfg, const armfw_option_t *o, uint8_t id, 
         const int64_t q16 = to_nano(v, &nano) ? fw_nano_to_q(nano, 16, 0) : -1;
         if (q16 < 0 || q16 > (int64_t)UINT32_MAX ||
             fw_param_set(cfg, &cfg->params, (uint8_t)j, id, (uint32_t)q16) != FW_PARAM_OK) {
-            return refuse(o, &ri, v, ri.count == 3u ? (int)j : -1);
+            return report ? refuse(o, &ri, v, ri.count == 3u ? (int)j : -1) : 2;
         }
     }
     return 0;
@@ -271,20 +274,32 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
             }
         }
     }
-    for (unsigned i = 0; i < armfw_option_count; i++) {
-        const armfw_option_t *opt = &armfw_options[i];
-        if (!pending[i].given) {
-            continue;
-        }
-        int rc = 0;
-        if (opt->has_also) {
-            rc = apply_param(cfg, opt, opt->also, &pending[i]);
-        }
-        if (rc == 0 && opt->target == ARMFW_OPT_PARAM) {
-            rc = apply_param(cfg, opt, opt->id, &pending[i]);
-        }
-        if (rc != 0) {
-            return rc;
+    /* Two passes: a value refused because of a parameter the options set
+     * later (an effort_limit below the i_clamp in force, which --i-clamp
+     * lowers too: no parameter moves another) gets a second try once every
+     * other one is in; only then is it refused, with its reason. */
+    static bool again[MAX_OPTIONS];
+    memset(again, 0, sizeof again);
+    for (int pass = 0; pass < 2; pass++) {
+        for (unsigned i = 0; i < armfw_option_count; i++) {
+            const armfw_option_t *opt = &armfw_options[i];
+            if (!pending[i].given || (pass == 1 && !again[i])) {
+                continue;
+            }
+            const bool report = pass == 1;
+            int rc = 0;
+            if (opt->has_also) {
+                rc = apply_param(cfg, opt, opt->also, &pending[i], report);
+            }
+            if (rc == 0 && opt->target == ARMFW_OPT_PARAM) {
+                rc = apply_param(cfg, opt, opt->id, &pending[i], report);
+            }
+            if (rc != 0) {
+                if (report) {
+                    return rc;
+                }
+                again[i] = true;
+            }
         }
     }
     fw_cfg_problem_t problems[16];
