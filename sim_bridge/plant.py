@@ -61,8 +61,25 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-import pybullet as p  # prints "pybullet build time: ..." on stderr at import
 from armproto.ticks import DT_S
+
+
+def _import_pybullet_quietly():
+    """pybullet prints its build time on stderr when it is imported (from C,
+    past Python's sys.stderr): in every plant log, test and worker it would
+    be the first line and say nothing."""
+    fd = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet
+    finally:
+        os.dup2(fd, 2)
+        os.close(fd)
+    return pybullet
+
+
+p = _import_pybullet_quietly()
 
 from . import PlantError
 from .urdf import EE_BOX_SIZE_M, JOINT_NAMES, TIP_LINK, VELOCITY_LIMIT_RAD_S, ArmParams, urdf_text

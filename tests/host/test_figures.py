@@ -78,7 +78,7 @@ def test_a_parameter_read_is_not_a_change():
 def test_a_dead_child_says_how_it_died_and_why(tmp_path):
     from armhil.launch import Child, ChildDied
 
-    code = ("import os, signal, sys; print('pybullet build time: Jan 29 2025'); "
+    code = ("import os; import sim_bridge.plant; "      # pybullet's import says nothing now
             "print('cannot open the bus: no such group', flush=True); os.kill(os.getpid(), 9)")
     c = Child.start("plant", [sys.executable, "-c", code], tmp_path / "plant.log")
     c.popen.wait(timeout=30)

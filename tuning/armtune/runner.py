@@ -47,20 +47,7 @@ def _worker_init() -> None:
     from armproto import netns
 
     netns.enter()
-    _import_pybullet_quietly()
-
-
-def _import_pybullet_quietly() -> None:
-    """pybullet prints its build time on stderr when imported: once per
-    worker, it would only clutter the progress lines."""
-    fd = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            import pybullet  # noqa: F401
-    finally:
-        os.dup2(fd, 2)
-        os.close(fd)
+    import sim_bridge.plant  # noqa: F401  (pybullet, once per worker)
 
 
 def _pool_trial(spec: dict) -> dict:

@@ -25,9 +25,6 @@ from armproto import ArmhilError
 #: both above everything else a busy laptop runs.
 RT_PRIORITY = {"firmware": 20, "plant": 10}
 
-#: Lines of a child's log that say nothing about why it stopped.
-_NOISE = ("pybullet build time",)
-
 
 class ChildDied(ArmhilError):
     """A child process exited while it was needed (its report says why)."""
@@ -75,12 +72,12 @@ def exit_words(returncode: int) -> str:
 
 
 def log_tail(path: Path, lines: int = 6) -> str:
-    """The last lines of a log that say something (start-up noise left out)."""
+    """The last non-blank lines of a log."""
     try:
         text = Path(path).read_text(errors="replace")
     except OSError:
         return ""
-    kept = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith(_NOISE)]
+    kept = [ln for ln in text.splitlines() if ln.strip()]
     return "\n".join(kept[-lines:])
 
 
