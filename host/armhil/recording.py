@@ -50,6 +50,7 @@ def check(rrd: str | Path) -> list[str]:
     rrd = Path(rrd)
     if not rrd.exists():
         raise ArmhilError(f"{rrd}: no such recording")
+    rrd = rrd.resolve()            # .run/latest.rrd: the manifest is beside the file it points to
     problems = []
     m = manifest_path(rrd)
     if not m.exists():
