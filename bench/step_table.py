@@ -1,5 +1,5 @@
 """Step-response metrics per joint for the gain presets, measured on the plant
-(issue 4's table): rise time (10-90 %), overshoot, settling time (2 %) and
+(the step table): rise time (10-90 %), overshoot, settling time (2 %) and
 steady-state error for a +0.2 rad set-point step of each joint through the
 firmware, in lockstep.
 

@@ -1,4 +1,4 @@
-"""Fault injection for the plant (issue 5): what a real bus and a real arm do wrong.
+"""Fault injection for the plant: what a real bus and a real arm do wrong.
 
 Two kinds, both seeded (`seed`) so a failing run can be repeated:
 
@@ -247,7 +247,7 @@ def _floats(text: str, n: int, what: str) -> list[float]:
 
 
 def add_arguments(ap) -> None:
-    g = ap.add_argument_group("fault injection (issue 5; times in simulated seconds of the run)")
+    g = ap.add_argument_group("fault injection (times in simulated seconds of the run)")
     g.add_argument("--drop", type=float, default=0.0, metavar="P", help="drop sent frames with probability P")
     g.add_argument("--corrupt", type=float, default=0.0, metavar="P", help="flip one payload bit, probability P")
     g.add_argument("--duplicate", type=float, default=0.0, metavar="P", help="send frames twice, probability P")

@@ -34,7 +34,7 @@ URL_SCHEMES = ("rerun", "rerun+http", "rerun+https")
 
 
 def default_viewer() -> str:
-    """spawn where a display exists, none elsewhere (issue 10's default)."""
+    """spawn where a display exists, none elsewhere."""
     return "spawn" if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") else "none"
 
 

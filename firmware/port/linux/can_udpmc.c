@@ -22,7 +22,7 @@
  * stay off a link that comes up and takes the multicast route). With allow_real_network both follow the routing table, as
  * python-can's do, so the firmware reaches the same python-can processes.
  *
- * Speed (issue 11). udp_multicast has no id filter of its own: every socket
+ * Speed. udp_multicast has no id filter of its own: every socket
  * on the port gets every datagram, our own included, and each one costs a
  * wake-up and system calls. So:
  *   - a classic BPF program on rx drops, in the kernel, our own datagrams

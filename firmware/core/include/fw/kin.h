@@ -90,7 +90,7 @@ fw_kin_reason_t fw_kin_ik_select(const fw_kin_cfg_t *cfg, const int32_t p_m_q24[
                                  int32_t q_out_rad_q28[3]);
 
 /* ------------------------------------------------------------------------
- * Additions (issue 3). Everything below extends the interface above without
+ * Additions. Everything below extends the interface above without
  * changing it. Supported model (else FW_KIN_BAD_VALUE): 0 < l1, l2 <= 8 m,
  * |l0| <= 8 m, q_min <= q_max per joint. Positions may be any int32 Q24.
  *
