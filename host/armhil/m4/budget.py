@@ -53,6 +53,28 @@ class SetPointFollower:
             self.q = [sp["SP_Q0"], sp["SP_Q1"], sp["SP_Q2"]]
 
 
+def _answers(recv, fw_ids, tq_id: int, k: int, timeout_s: float, observe=None) -> list:
+    """The firmware's frames up to and with its TORQUE_SETPOINT for tick k
+    (TQ_TICK: the first 7 bits of the payload), in arrival order."""
+    from armproto.ticks import TICK_MOD
+
+    answered = []
+    deadline = time.monotonic() + timeout_s
+    while True:
+        left = deadline - time.monotonic()
+        got = recv(left) if left > 0 else None
+        if got is None:
+            raise M4Error(f"no TORQUE_SETPOINT for tick {k} within {timeout_s:g} s")
+        fid, data = got
+        if fid not in fw_ids:
+            continue
+        answered.append((fid, bytes(data)))
+        if observe is not None:
+            observe(fid, data)
+        if fid == tq_id and data[0] & (TICK_MOD - 1) == k % TICK_MOD:
+            return answered
+
+
 def closed_loop(send: Callable[[int, bytes], None], recv: Callable[[float], tuple | None],
                 ticks: int, node: int = 1, events: dict[int, list[tuple[int, bytes]]] | None = None,
                 plant=None, timeout_s: float = 10.0,
@@ -89,23 +111,8 @@ def closed_loop(send: Callable[[int, bytes], None], recv: Callable[[float], tupl
                                          "ENC_Q1": q[1], "ENC_Q2": q[2]})))
         for fid, data in sent:
             send(fid, data)
-        answered = []
-        deadline = time.monotonic() + timeout_s
-        while True:
-            left = deadline - time.monotonic()
-            got = recv(left) if left > 0 else None
-            if got is None:
-                raise M4Error(f"no TORQUE_SETPOINT for tick {k} within {timeout_s:g} s")
-            fid, data = got
-            if fid not in fw_ids:
-                continue
-            answered.append((fid, bytes(data)))
-            if observe is not None:
-                observe(fid, data)
-            if fid == tq_id:
-                tq = tq_msg.decode(bytes(data), decode_choices=False)
-                if tq["TQ_TICK"] == k % TICK_MOD:
-                    break
+        answered = _answers(recv, fw_ids, tq_id, k, timeout_s, observe)
+        tq = tq_msg.decode(answered[-1][1], decode_choices=False)
         plant.step([tq["TQ_TAU0"], tq["TQ_TAU1"], tq["TQ_TAU2"]], brake=bool(tq["TQ_BRAKE"]))
         run.append(Tick(k, sent, answered))
     return run
@@ -119,7 +126,6 @@ def replay(send: Callable[[int, bytes], None], recv: Callable[[float], tuple | N
     firmware sends after a tick's torque come in the next tick's `answered`,
     for every build alike."""
     from armproto.dbc import db
-    from armproto.ticks import TICK_MOD
 
     tq_id = db().get_message_by_name("TORQUE_SETPOINT").frame_id | node
     fw_ids = {m.frame_id | node for m in db().messages if "FIRMWARE" in m.senders}
@@ -127,19 +133,7 @@ def replay(send: Callable[[int, bytes], None], recv: Callable[[float], tuple | N
     for t in ticks:
         for fid, data in t.sent:
             send(fid, data)
-        answered = []
-        deadline = time.monotonic() + timeout_s
-        while True:
-            left = deadline - time.monotonic()
-            got = recv(left) if left > 0 else None
-            if got is None:
-                raise M4Error(f"no TORQUE_SETPOINT for tick {t.k} within {timeout_s:g} s")
-            fid, data = got
-            if fid not in fw_ids:
-                continue
-            answered.append((fid, bytes(data)))
-            if fid == tq_id and data[0] & (TICK_MOD - 1) == t.k % TICK_MOD:
-                break
+        answered = _answers(recv, fw_ids, tq_id, t.k, timeout_s)
         out.append(Tick(t.k, list(t.sent), answered))
     return out
 
