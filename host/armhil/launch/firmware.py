@@ -197,8 +197,13 @@ class Firmware:
         return describe(self.table_from)
 
     def words(self) -> str:
-        """What runs, for a user: 'build/armfw (Linux)' / '... (Cortex-M4 image under QEMU)'."""
-        return f"{self.path} ({'Linux build' if self.kind == 'linux' else 'Cortex-M4 image under QEMU'})"
+        """What runs and how, for a user."""
+        if self.kind == "linux":
+            return f"{self.path} (Linux build)"
+        from ..m4 import ICOUNT, MACHINE, QEMU
+
+        return (f"{self.path} (Cortex-M4 image under {QEMU} -M {MACHINE} -icount {ICOUNT}, "
+                "CAN as SLCAN over its UART, joined to the bus by python -m armhil.m4)")
 
     def command(self, can_spec: str, *, node: int, lockstep: bool, gains: Mapping[str, Any],
                 robot: Mapping[str, Any] | None = None, rates: Mapping[str, Any] | None = None,
