@@ -12,6 +12,7 @@
 #include "fw/ctrl.h"
 
 enum { O_CAN = 256, O_ALLOW, O_QUIET, O_HELP, O_DESCRIBE, O_JSON, O_PRINT, O_STATS, O_READY_FD,
+       O_RECORDS,
        O_TABLE = 1000, O_NEGATED = 2000 };
 
 #define MAX_OPTIONS 256
@@ -114,6 +115,9 @@ static void print_range(FILE *to, const row_info_t *ri)
     if (ri->param_flags & FW_PARAM_F_MAX_CEILING) {
         fputs(", at most the joint's --effort", to);
     }
+    if (ri->param_flags & FW_PARAM_F_MIN_I_CLAMP) {
+        fputs(", at least the joint's --i-clamp", to);
+    }
     if (ri->param_flags & FW_PARAM_F_MAX_NYQUIST) {
         fputs(", at most --rate / 2", to);
     }
@@ -145,7 +149,10 @@ static int apply_field(fw_ctrl_cfg_t *cfg, const armfw_option_t *o, const pendin
     return 0;
 }
 
-static int apply_param(fw_ctrl_cfg_t *cfg, const armfw_option_t *o, uint8_t id, const pending_t *p)
+/* Every joint's value of one parameter option; a refusal is reported (one
+ * line, 2) only with report, else just returned (2) for a second try. */
+static int apply_param(fw_ctrl_cfg_t *cfg, const armfw_option_t *o, uint8_t id, const pending_t *p,
+                       bool report)
 {
     armfw_option_t as = *o;
     as.target = ARMFW_OPT_PARAM;
@@ -158,7 +165,7 @@ static int apply_param(fw_ctrl_cfg_t *cfg, const armfw_option_t *o, uint8_t id, 
         const int64_t q16 = to_nano(v, &nano) ? fw_nano_to_q(nano, 16, 0) : -1;
         if (q16 < 0 || q16 > (int64_t)UINT32_MAX ||
             fw_param_set(cfg, &cfg->params, (uint8_t)j, id, (uint32_t)q16) != FW_PARAM_OK) {
-            return refuse(o, &ri, v, ri.count == 3u ? (int)j : -1);
+            return report ? refuse(o, &ri, v, ri.count == 3u ? (int)j : -1) : 2;
         }
     }
     return 0;
@@ -184,6 +191,7 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
         {"print-config", no_argument, 0, O_PRINT},
         {"stats-json", required_argument, 0, O_STATS},
         {"ready-fd", required_argument, 0, O_READY_FD},
+        {"print-boot-records", no_argument, 0, O_RECORDS},
     };
     for (unsigned k = 0; k < sizeof port / sizeof port[0]; k++) {
         opts[n++] = port[k];
@@ -245,6 +253,7 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
             args->ready_fd = (int)fd;
             break;
         }
+        case O_RECORDS: args->action = ARMFW_PRINT_RECORDS; break;
         default:
             fputs("armfw: see armfw --help\n", stderr);
             return 2;
@@ -265,20 +274,32 @@ int armfw_parse(int argc, char **argv, fw_ctrl_cfg_t *cfg, armfw_args_t *args)
             }
         }
     }
-    for (unsigned i = 0; i < armfw_option_count; i++) {
-        const armfw_option_t *opt = &armfw_options[i];
-        if (!pending[i].given) {
-            continue;
-        }
-        int rc = 0;
-        if (opt->has_also) {
-            rc = apply_param(cfg, opt, opt->also, &pending[i]);
-        }
-        if (rc == 0 && opt->target == ARMFW_OPT_PARAM) {
-            rc = apply_param(cfg, opt, opt->id, &pending[i]);
-        }
-        if (rc != 0) {
-            return rc;
+    /* Two passes: a value refused because of a parameter the options set
+     * later (an effort_limit below the i_clamp in force, which --i-clamp
+     * lowers too: no parameter moves another) gets a second try once every
+     * other one is in; only then is it refused, with its reason. */
+    static bool again[MAX_OPTIONS];
+    memset(again, 0, sizeof again);
+    for (int pass = 0; pass < 2; pass++) {
+        for (unsigned i = 0; i < armfw_option_count; i++) {
+            const armfw_option_t *opt = &armfw_options[i];
+            if (!pending[i].given || (pass == 1 && !again[i])) {
+                continue;
+            }
+            const bool report = pass == 1;
+            int rc = 0;
+            if (opt->has_also) {
+                rc = apply_param(cfg, opt, opt->also, &pending[i], report);
+            }
+            if (rc == 0 && opt->target == ARMFW_OPT_PARAM) {
+                rc = apply_param(cfg, opt, opt->id, &pending[i], report);
+            }
+            if (rc != 0) {
+                if (report) {
+                    return rc;
+                }
+                again[i] = true;
+            }
         }
     }
     fw_cfg_problem_t problems[16];
@@ -332,6 +353,7 @@ void armfw_usage(FILE *to)
           "  --quiet                no start-up line\n"
           "  --describe-config      print the option table as JSON (what the launcher reads)\n"
           "  --print-config         print the configuration these options give, as JSON\n"
+          "  --print-boot-records   print it as exact integer records (the M4 image's boot input)\n"
           "  --stats-json FILE      at exit, the run's timing (lateness histogram, misses) as JSON\n"
           "  --ready-fd FD          once frames on the bus reach the controller, write \"ready\\n\"\n"
           "                         to FD and close it (a launcher waits for it)\n"
@@ -420,4 +442,28 @@ void armfw_print_config_json(FILE *to, const fw_ctrl_cfg_t *cfg)
         json_values(to, cfg, o, &ri);
     }
     fputs("\n}\n", to);
+}
+
+void armfw_print_boot_records(FILE *to, const fw_ctrl_cfg_t *cfg)
+{
+    for (unsigned id = 0; id < FW_CFG_F_COUNT; id++) {
+        fw_cfg_field_info_t fi;
+        (void)fw_cfg_field_info(id, &fi);
+        for (unsigned e = 0; e < fi.count; e++) {
+            int64_t v = fw_cfg_field_get(cfg, id, e);
+            if (!fi.is_flag) {
+                v = v < fi.min_nano ? fi.min_nano : (v > fi.max_nano ? fi.max_nano : v);
+            }
+            fprintf(to, "F %s %u %lld\n", fi.name, e, (long long)v);
+        }
+    }
+    for (unsigned id = 0; id < FW_PARAM_COUNT; id++) {
+        fw_param_info_t pi;
+        (void)fw_param_info(id, &pi);
+        for (unsigned j = 0; j < (pi.per_joint ? 3u : 1u); j++) {
+            uint32_t v = 0;
+            (void)fw_param_get(&cfg->params, (uint8_t)j, (uint8_t)id, &v);
+            fprintf(to, "P %s %u %lu\n", pi.name, j, (unsigned long)v);
+        }
+    }
 }
