@@ -43,7 +43,7 @@ def add_trace_options(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--rrd", default=None, metavar="FILE.rrd", help="Rerun recording to write "
                    "(run: default a new one per session; never overwritten)")
-    p.add_argument("--viewer", choices=VIEWERS, default="auto",
+    p.add_argument("--viewer", choices=("auto", *VIEWERS), default="auto",
                    help="also stream live to a native viewer (spawn) or the web viewer (web); "
                    "auto: spawn where a display exists")
     p.add_argument("--connect", default=None, metavar="URL",
