@@ -4,16 +4,17 @@
 #
 # Plain `make` builds the product only: the venv (armctl), the generated
 # sources, build/armfw and build/libfwcore.so (`armctl kin` loads it).
-# `make test` builds everything the tests need first (`make test-builds`),
-# then runs pytest; no test runs make itself. The rest lives in mk/, one file
-# per purpose, included in this order:
+# `make test` (and test-fast, test-soak: the tiers, mk/test.mk) builds
+# everything the tests need first (`make test-builds`), then runs pytest; no
+# test runs make itself. The rest lives in mk/, one file per purpose,
+# included in this order:
 #   mk/gen.mk       generated sources: the cantools codec, the core's defaults
 #                   and armfw's option table from configs/ (codegen)
 #   mk/core.mk      the firmware core, one template for its variants: native
 #                   (static + shared), sanitised, fuzz, Cortex-M (core-arm)
 #   mk/port.mk      the Linux port, build/armfw
-#   mk/test.mk      test-only builds (test-builds, ctrl-testhook, port-probes,
-#                   sanitize-test)
+#   mk/test.mk      test, test-fast, test-soak, and the test-only builds
+#                   (test-builds, ctrl-testhook, port-probes, sanitize-test)
 #   mk/checks.mk    floatfree
 #   mk/fuzz.mk      fuzz, fuzz-build, fuzz-corpus
 #   mk/bench.mk     bench, bench-kin, bench-steps, bench-lockstep
@@ -57,7 +58,7 @@ FIRMWARE := $(or $(FIRMWARE_$(TARGET)),$(error TARGET must be linux or m4, got '
 TRACE_OPTS = --viewer $(VIEWER) $(if $(CONNECT),--connect $(CONNECT)) $(if $(CANLOG),--canlog $(CANLOG)) \
              --decimate $(DECIMATE)
 
-.PHONY: all venv firmware test run demo clean
+.PHONY: all venv firmware run demo clean
 all: venv firmware
 
 venv: $(STAMP)
@@ -71,9 +72,6 @@ firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so
 include mk/gen.mk mk/core.mk mk/port.mk mk/test.mk mk/checks.mk mk/fuzz.mk mk/bench.mk \
         mk/protocol.mk mk/vcan.mk mk/screenshot.mk mk/mutants.mk \
         mk/coverage.mk mk/m4.mk
-
-test: all test-builds
-	$(NS) run --pidfile $(BUILD)/test-netns.pid -- $(BIN)/python -m pytest -q
 
 # make run [MODE=lockstep|realtime] [RTF=1.0] [SCHED=fifo|normal] [RUN=name] [GAINS=preset]
 #          [PAYLOAD=kg] [RRD=file] [VIEWER=auto|none|spawn|web] [CONNECT=url] [CANLOG=file]

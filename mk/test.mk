@@ -1,5 +1,17 @@
-# mk/test.mk: what the tests need built, all of it before pytest starts
-# (`make test` depends on test-builds; no test runs make):
+# mk/test.mk: the test suite in its tiers, and what the tests need built, all
+# of it before pytest starts (no test runs make).
+#
+# Every test module is in one tier (tests/tier_policy.py):
+#   make test-fast   -m unit: no bus, no namespace, no firmware process (the
+#                    core through ctypes, the protocol, plant physics, host
+#                    units, what armctl's parser answers); no armhil-ns
+#   make test        -m "not soak": unit and stack (firmware and plant, buses,
+#                    namespaces), inside scripts/armhil-ns
+#   make test-soak   -m soak: long wall-clock runs (make run held for a
+#                    minute, beside busy loops), inside scripts/armhil-ns
+# Each prints its wall time. PYTEST_ARGS adds pytest options (a path, -k,
+# -x); TEST_XDIST / FAST_XDIST set pytest-xdist's workers (why -n 2: below).
+#
 #   make test-builds    everything below that this machine's tools allow
 #   make ctrl-testhook  build/libctrl_testhook.so: a ctypes face of fw_ctrl
 #                       (fuzz/ctrl_testhook.c) over build/libfwcore.so
@@ -13,11 +25,34 @@
 #                       qemu-arm (tests/core/test_floatfree.py), when
 #                       arm-none-eabi-gcc is installed
 #   the fuzz harnesses (mk/fuzz.mk), whose seed corpus the tests replay, when
-#   clang is installed
+#   clang is installed; the mutants (mk/mutants.mk) the rig tests must catch
 have = $(shell command -v $(firstword $(1)) 2>/dev/null)
 
-.PHONY: test-builds ctrl-testhook port-probes sanitize-test
-test-builds: ctrl-testhook port-probes sanitize-test bench-bins \
+.PHONY: test test-fast test-soak test-builds ctrl-testhook port-probes sanitize-test
+PYTEST_ARGS ?=
+# pytest-xdist: 2 workers on 2 cores. Most stack tests wait on a lockstep
+# ping-pong or a child process and leave a core idle; --dist loadfile keeps
+# a module's tests, and so its module-scoped stack or rig, on one worker.
+TEST_XDIST  ?= -n 2 --dist loadfile
+FAST_XDIST  ?= -n 2
+PYTEST      := $(BIN)/python -m pytest -q
+# $(call timed,NAME,COMMAND): COMMAND, then NAME's wall time and exit status
+timed = t0=$$(date +%s); $(2); rc=$$?; \
+	echo "$(1): $$(( $$(date +%s) - t0 )) s wall, exit $$rc"; exit $$rc
+
+test-fast: all test-builds
+	@$(call timed,test-fast,$(PYTEST) -m unit $(FAST_XDIST) $(PYTEST_ARGS))
+
+test: all test-builds
+	@$(call timed,test,$(NS) run --pidfile $(BUILD)/test-netns.pid -- \
+	    $(PYTEST) -m "not soak" $(TEST_XDIST) $(PYTEST_ARGS))
+
+# serial: a soak is a wall-clock run beside busy loops
+test-soak: all test-builds
+	@$(call timed,test-soak,$(NS) run --pidfile $(BUILD)/soak-netns.pid -- \
+	    $(PYTEST) -m soak $(PYTEST_ARGS))
+
+test-builds: ctrl-testhook port-probes sanitize-test bench-bins mutants \
              $(if $(call have,$(ARM_CC)),$(BUILD)/arm/arm_kin_check) \
              $(if $(call have,$(FUZZ_CC)),fuzz-build)
 test-builds: $(if $(CI)$(call have,$(ARM_CC)),m4-test-builds)

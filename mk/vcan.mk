@@ -12,8 +12,12 @@ VCAN_TIMEOUT ?= 3600
 VCAN_MEMORY  ?= 4G
 VCAN_CPUS    ?= 2
 
-.PHONY: test-vcan
-test-vcan: all
+.PHONY: test-vcan vcan-builds
+# what the guest's steps use besides `all`: its pytest step runs
+# tests/port/test_can_link.py, which needs the port's probes
+vcan-builds: all port-probes
+
+test-vcan: vcan-builds
 	@set -u; t0=$$(date +%s); \
 	kernel=$$(BIN=$(BIN) scripts/vcan-vm-setup.sh) && [ -n "$$kernel" ] \
 	    || { echo "test-vcan: FAIL: set-up failed (scripts/vcan-vm-setup.sh)"; exit 1; }; \

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.unit
+
 HERE = Path(__file__).resolve().parent
 
 
@@ -19,6 +21,7 @@ def test_an_unlisted_skip_fails_ci_only(tmp_path, ci, rc):
                                             "    pytest.skip('the tool is missing')\n")
     env = dict(os.environ, CI=ci, PYTHONPATH=str(HERE))
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "skip_policy", "-p", "no:cacheprovider",
+                        "-p", "no:armhil", "-p", "no:xdist", "-p", "no:hypothesispytest",
                         "--rootdir", str(tmp_path), str(tmp_path / "test_inner.py")],
                        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
     assert r.returncode == rc, r.stdout

@@ -1,49 +1,56 @@
-"""Every armctl subcommand run as a user runs it (a subprocess) against a
-lockstep stack: its output, its JSON and its exit code. The no-stack half is
-tests/host/test_armctl_exits.py."""
+"""Every armctl subcommand run as a user runs it (a subprocess) against one
+lockstep stack for the module: its output, its JSON and its exit code.
+Without a firmware: test_armctl_no_answer.py; bad input: test_armctl_exits.py."""
 
 from __future__ import annotations
 
 import json
-import random
 import subprocess
-import sys
 
 import pytest
 
-from armproto import ROOT, config
+from armhil.busload import config_cycle_times
+from armproto import config
+from armproto.bus import open_bus
+from armproto.dbc import answer_filters
+from helpers import ROOT
+from helpers.bus import ANSWER_S
+from helpers.cli import armctl
+from helpers.stack import running_stack
 
-ARMCTL = [sys.executable, "-m", "armctl.main"]
+pytestmark = pytest.mark.stack
+
 PRESETS = sorted(p.stem for p in (ROOT / "configs" / "gains").glob("*.toml"))
+ENTRY_POINT = ROOT / ".venv" / "bin" / "armctl"        # the installed console script
 
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     """One lockstep stack for the module (each test leaves it ENABLED)."""
-    from armproto.bus import open_bus
-    from armhil.launch import Stack
-
-    channel = f"239.74.{random.randint(0, 255)}.{random.randint(1, 254)}"
-    s = Stack(lockstep=True, channel=channel, log_dir=tmp_path_factory.mktemp("armctl"))
-    bus = open_bus(s.interface, s.channel)
-    try:
-        s.start(bus)
+    with running_stack(tmp_path_factory.mktemp("armctl"), lockstep=True) as (s, _):
         yield s
-    finally:
-        s.stop()
-        bus.shutdown()
+
+
+def host_bus(stack):
+    """A bus of this process on the stack's, for the answers only (opened
+    fresh: one left open between tests would fill with frames nobody reads)."""
+    return open_bus(stack.interface, stack.channel, can_filters=list(answer_filters()))
 
 
 @pytest.fixture(autouse=True)
 def leaves_it_enabled(stack):
+    from armhil.client import read_status
+
     yield
-    s = run_json(stack, "status")
+    with host_bus(stack) as bus:
+        s = read_status(bus, stack.node, ANSWER_S)
     assert (s["state"], s["fault"]) == ("ENABLED", "NONE"), "the test left the firmware not ENABLED"
 
 
 def run(stack, *args, rc=0):
-    r = subprocess.run([*ARMCTL, *args, "-i", stack.interface, "-c", stack.channel],
-                       capture_output=True, text=True, timeout=300, cwd=ROOT)
+    """armctl ARGS on the stack's bus; the firmware's answers are awaited
+    ANSWER_S (the machine may be loaded), which changes no outcome here."""
+    r = armctl(*args, "-i", stack.interface, "-c", stack.channel, "--timeout", ANSWER_S, timeout=300)
     assert r.returncode == rc, f"armctl {' '.join(args)} -> {r.returncode}\n{r.stdout}{r.stderr}"
     return r
 
@@ -72,7 +79,8 @@ def test_goal_wait_json_branch_move_time_line(stack):
     g = run_json(stack, "goal", "3", "1", "1", rc=1)
     assert g["status"] == "rejected" and g["reason"] == "outside_outer_shell"
     text = run(stack, "goal", "1.2", "0.5", "1.4", "--wait").stdout.splitlines()
-    assert text[0].endswith("accepted: (1.2000, 0.5000, 1.4000) m") and "reached: error" in text[-1]
+    assert text[0].endswith("accepted: (1.2000, 0.5000, 1.4000) m")
+    assert "reached: " in text[-1] and "mm from the goal by the firmware's kinematics" in text[-1]
 
 
 def test_gains_get_set_and_every_preset(stack):
@@ -86,14 +94,19 @@ def test_gains_get_set_and_every_preset(stack):
     # Presets for 30 kg (gc-30kg: d = 1500 on joint 2) are unstable on the
     # unloaded arm and rightly fault it: load them disabled (gains are
     # accepted in every state), as one does before changing the payload.
+    # Each preset is read back over the bus (PARAM_GET) by this process: an
+    # oracle apart from `armctl gains get`, which is checked above and below.
+    from armhil.client import get_param
+
     run(stack, "disable")
     for name in PRESETS:
         run(stack, "gains", "load", name)
-        got = run_json(stack, "gains", "get")
         preset = config.gains(name)
-        for j in range(3):
-            for k in ("p", "i", "d", "i_clamp"):
-                assert got[str(j)][k] == pytest.approx(preset[k][j], abs=1e-4), (name, j, k)
+        with host_bus(stack) as bus:
+            for j in range(3):
+                for k in ("p", "i", "d", "i_clamp"):
+                    got = get_param(bus, stack.node, j, k, timeout_s=ANSWER_S)["value"]
+                    assert got == pytest.approx(preset[k][j], abs=1e-4), (name, j, k)
     run(stack, "gains", "load-ros", str(ROOT / "configs" / "ros" / "controller_settings.yaml"))
     got, seed = run_json(stack, "gains", "get"), config.gains("seed-unloaded")
     assert all(got[str(j)][k] == pytest.approx(seed[k][j], abs=1e-4)
@@ -137,3 +150,90 @@ def test_state_commands(stack):
     assert run(stack, "enable").stdout.strip() == "enable: ok, state ENABLED"
     r = run(stack, "clear", rc=1)
     assert "clear refused: the firmware is ENABLED" in r.stderr
+
+
+def test_entry_point_goal_over_the_bus(stack):
+    """The installed console script: a goal reached (text), one refused."""
+    bus = ["-i", stack.interface, "-c", stack.channel, "--node", str(stack.node),
+           "--timeout", str(ANSWER_S)]
+    r = subprocess.run([str(ENTRY_POINT), "goal", "0.8", "-0.6", "1.9", "--wait", *bus],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "accepted" in r.stdout and "reached" in r.stdout
+    r = subprocess.run([str(ENTRY_POINT), "goal", "3", "1", "1", *bus],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1
+    assert "rejected: outside_outer_shell" in r.stdout
+
+
+def test_estop_reports_its_ack_every_time(stack):
+    """100 of 100: the state printed is the COMMAND_ACK's, never a heartbeat's."""
+    from armhil.client import send_command, send_estop
+
+    with host_bus(stack) as bus:
+        for k in range(100):
+            assert send_command(bus, stack.node, "clear" if k else "disable",
+                                timeout_s=ANSWER_S)["result"] in ("ok", "wrong_state")
+            assert send_command(bus, stack.node, "enable", timeout_s=ANSWER_S) == \
+                {"result": "ok", "state": "ENABLED"}
+            assert send_estop(bus, stack.node, timeout_s=ANSWER_S) == \
+                {"result": "ok", "state": "ESTOP"}, f"try {k + 1}"
+    r = armctl("estop", "-i", stack.interface, "-c", stack.channel)
+    assert r.returncode == 0 and r.stdout.strip() == "estop: ok, state ESTOP"
+    run(stack, "clear")
+    run(stack, "enable")
+
+
+SEED_YAML = """
+DESE3R:
+  joint_state_controller:
+    type: joint_state_controller/JointStateController
+    publish_rate: 100
+  joint_0_position_controller:
+    type: effort_controllers/JointPositionController
+    joint: joint_0
+    pid: {p: 200.0, i: 0, d: 400.0}
+  joint_1_position_controller:
+    type: effort_controllers/JointPositionController
+    joint: joint_1
+    pid: {p: 1600.0, i: 400.0, d: 800.0, i_clamp: 50.0}
+  joint_2_position_controller:
+    type: effort_controllers/JointPositionController
+    joint: joint_2
+    pid: {p: 1000.0, i: 0, d: 500.0, i_clamp_min: -20.0, i_clamp_max: 30.0}
+"""
+
+
+def test_gains_load_ros_controller_settings(stack, tmp_path):
+    """Pass: the seed's controller_settings.yaml layout loads; a missing
+    i_clamp is 0 (ros_control), i_clamp_min/max give max(|min|, |max|)."""
+    from armhil.client import get_param
+
+    path = tmp_path / "controller_settings.yaml"
+    path.write_text(SEED_YAML)
+    run(stack, "gains", "load-ros", path)
+    want = {0: (200, 0, 400, 0), 1: (1600, 400, 800, 50), 2: (1000, 0, 500, 30)}
+    with host_bus(stack) as bus:
+        for j, gains in want.items():
+            got = tuple(get_param(bus, stack.node, j, k, timeout_s=ANSWER_S)["value"]
+                        for k in ("p", "i", "d", "i_clamp"))
+            assert got == gains
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("DESE3R:\n  j:\n    joint: joint_7\n    pid: {p: 1}\n")
+    r = run(stack, "gains", "load-ros", bad, rc=2)
+    assert "joint_7" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    run(stack, "gains", "load", "default")
+
+
+def test_busload_measures_the_live_bus(stack):
+    """armctl busload --measure on a running bus: every cyclic message
+    measured, the total above zero (no rate is asserted: wall-clock rates
+    are the machine's; tests/host/test_busload_measured.py measures them in
+    simulated time)."""
+    r = armctl("busload", "--json", "--measure", "1", "-i", stack.interface, "-c", stack.channel)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    names = {m["name"] for m in out["measured"]["messages"]}
+    assert set(config_cycle_times(config.rates())) <= names
+    assert out["measured"]["total"]["percent"] > 0
+

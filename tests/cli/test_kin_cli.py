@@ -13,7 +13,7 @@ from helpers import reference as ref
 from armctl import kin as kin_cli
 from armctl.common import Parser
 
-pytestmark = pytest.mark.usefixtures("fwcore_lib")
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("fwcore_lib")]
 
 
 def run(capsys, *argv):
@@ -80,6 +80,15 @@ def test_ws(capsys):
     assert rc == 1 and json.loads(out)["reason"] == "inside_inner_shell"
     rc, out, _ = run(capsys, "kin", "ws", "1e6", "0", "0", "--json")
     assert rc == 1 and json.loads(out)["reason"] == "outside_outer_shell"
+
+
+def test_ws_on_the_outer_shell_and_below_the_floor(capsys):
+    """`armctl kin ws 1.2 0 2.6`: on the shell, reachable (it was refused as
+    outside_outer_shell by Q24 rounding); below the floor is refused."""
+    rc, out, _ = run(capsys, "kin", "ws", "1.2", "0", "2.6", "--json")
+    assert rc == 0 and json.loads(out) == {"reachable": True, "reason": None}
+    rc, out, _ = run(capsys, "kin", "ws", "1.5", "0", "-0.1", "--json")
+    assert rc == 1 and json.loads(out)["reason"] == "below_floor"
 
 
 def test_jac(capsys):

@@ -1,72 +1,35 @@
 """armctl's trace/log/replay/monitor subcommands: help with an example, one-line
-errors with exit code 2, and monitor on a live bus (plain lines when stdout is
-not a terminal, quiet on a broken pipe, clean on Ctrl-C)."""
+errors with exit code 2 for what the parser settles, before any bus is
+opened (no bus here: the guard's refusal would be another one-line exit 2,
+so it must not be the one), armctl's main() in this process. The errors
+found after the bus is chosen, and monitor on a live bus: test_trace_cli_live.py."""
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import sys
-import time
-
 import pytest
 
-from helpers import ROOT
+from helpers.cli import armctl_here
 
-ARMCTL = [sys.executable, "-m", "armctl.main"]
+pytestmark = pytest.mark.unit
+
 NEW = ("trace", "log", "replay", "monitor")
-
-
-def armctl(*args, **kw):
-    return subprocess.run(ARMCTL + list(args), capture_output=True, text=True, timeout=120,
-                          cwd=ROOT, **kw)
 
 
 @pytest.mark.parametrize("command", NEW)
 def test_help_has_an_example(command):
-    r = armctl(command, "--help")
+    r = armctl_here(command, "--help")
     assert r.returncode == 0
     assert "example" in r.stdout and f"armctl {command} " in r.stdout.split("example", 1)[1]
 
 
 @pytest.mark.parametrize("args", [
     ("trace", "--viewer", "bogus"), ("trace", "--decimate", "0"), ("trace",  "--from", "x.txt", "--save", "y.rrd"),
-    ("trace", "--connect", "rerun+http://192.0.2.1:9876/proxy", "--save", "y.rrd"),
-    ("trace", "--from", "missing.blf", "--save", "y.rrd"), ("trace", "--viewer", "none"),
-    ("log", "out.txt"), ("log", "x.blf", "--duration", "-1"), ("replay", "missing.asc"),
-    ("replay", "x.blf", "--only", "NOBODY"), ("monitor", "--interval", "0"), ("monitor", "--node", "99"),
+    ("trace", "--from", "missing.blf", "--save", "y.rrd"), ("replay", "x.blf", "--only", "NOBODY"),
+    ("monitor", "--node", "99"),
 ])
-def test_bad_argument_is_one_line_and_exit_2(args, tmp_path):
-    r = armctl(*args, env=dict(os.environ, DISPLAY=""))
+def test_bad_argument_is_one_line_and_exit_2(args, monkeypatch):
+    monkeypatch.setenv("DISPLAY", "")
+    r = armctl_here(*args)
     assert r.returncode == 2, (args, r.stdout, r.stderr)
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert "Traceback" not in r.stderr
-
-
-def test_monitor_on_a_live_bus(make_stack):
-    stack, _ = make_stack(lockstep=True)
-    bus = ["-i", stack.interface, "-c", stack.channel, "--node", str(stack.node)]
-    r = armctl("monitor", "--duration", "2", "--interval", "0.5", *bus)
-    assert r.returncode == 0, r.stderr
-    lines = r.stdout.strip().splitlines()
-    assert 3 <= len(lines) <= 5, lines                  # plain lines, one per interval
-    assert "\x1b" not in r.stdout
-    last = lines[-1]
-    for part in ("ENABLED (lockstep), fault NONE", "joint 0: measured", "joint 2: measured",
-                 "counters: frames_rx"):
-        assert part in last, last
-    # A reader that goes away: the quiet end of any Unix tool (SIGPIPE), no traceback.
-    p = subprocess.Popen(ARMCTL + ["monitor", "--interval", "0.1", *bus], cwd=ROOT,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    first = p.stdout.readline()
-    p.stdout.close()
-    assert p.wait(timeout=30) in (0, -signal.SIGPIPE) and "node 1" in first
-    assert p.stderr.read() == ""
-    # Ctrl-C quits cleanly.
-    p = subprocess.Popen(ARMCTL + ["monitor", "--interval", "0.2", *bus], cwd=ROOT,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert "node 1" in p.stdout.readline()
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=30)
-    assert p.returncode == 0 and err == ""
+    assert "Traceback" not in r.stderr and "refusing udp_multicast" not in r.stderr

@@ -7,7 +7,11 @@ from __future__ import annotations
 import json
 import subprocess
 
+import pytest
+
 from helpers import built
+
+pytestmark = pytest.mark.unit
 
 
 def test_bench_tick_runs_its_moves_without_a_fault():

@@ -10,7 +10,6 @@ checks, PARAM_SET's for the gains; the host checks against the same rows.
 from __future__ import annotations
 
 import json
-import os
 import stat
 import subprocess
 import sys
@@ -22,7 +21,7 @@ from armhil.launch import firmware as firmware_args
 from armproto import ArmhilError, config
 from helpers import built
 
-pytestmark = pytest.mark.usefixtures("fwcore_lib")
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("fwcore_lib")]
 
 
 def armfw(*args: str) -> subprocess.CompletedProcess:
@@ -130,14 +129,3 @@ def test_the_host_checks_parameters_against_the_firmware_table():
         assert client.param_value_q16(name, lim.max) == round(lim.max * 65536)
         with pytest.raises(ArmhilError):
             client.param_value_q16(name, lim.max + 1.0)
-
-
-def test_armctl_kin_ws_on_the_outer_shell():
-    """`armctl kin ws 1.2 0 2.6`: on the shell, reachable (it was refused as
-    outside_outer_shell by Q24 rounding); below the floor is refused."""
-    ctl = [sys.executable, "-m", "armctl.main", "kin", "ws"]
-    env = dict(os.environ)
-    r = subprocess.run([*ctl, "1.2", "0", "2.6", "--json"], capture_output=True, text=True, env=env)
-    assert r.returncode == 0 and json.loads(r.stdout) == {"reachable": True, "reason": None}
-    r = subprocess.run([*ctl, "1.5", "0", "-0.1", "--json"], capture_output=True, text=True, env=env)
-    assert r.returncode == 1 and json.loads(r.stdout)["reason"] == "below_floor"

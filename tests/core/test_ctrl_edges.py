@@ -21,6 +21,8 @@ from armhil import fwcore
 from helpers.ctrl import (CMD_ENABLE, ENABLED, ENCODER, FW_COUNTERS, GOAL_ACCEPTED, GOAL_REACHED,
                           GOAL_REJECTED, GOAL_STATUS, REASON, Ctrl, decoded, load_testhook, raw)
 
+pytestmark = pytest.mark.unit
+
 RES = fwcore.wire_goal_resolution_m()
 HOME_Q16 = (0, 39322, -78643)                 # configs/robot.toml home: 0, 0.6, -1.2 rad
 

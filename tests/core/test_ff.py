@@ -11,6 +11,8 @@ import ctypes as C
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.unit
+
 Q16, Q24, Q28 = 1 << 16, 1 << 24, 1 << 28
 I32x3 = C.c_int32 * 3
 

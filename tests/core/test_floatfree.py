@@ -8,13 +8,13 @@ bit for bit."""
 import os
 import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
 
-from helpers import built
+from helpers import ROOT, built
 
-ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.unit
+
 SCRIPT = ROOT / "scripts" / "check_floatfree.sh"
 ARM_CC = os.environ.get("ARM_CC", "arm-none-eabi-gcc")     # as the script reads it
 needs_arm = pytest.mark.skipif(shutil.which(ARM_CC) is None,

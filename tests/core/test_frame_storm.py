@@ -1,6 +1,6 @@
-"""Issue 5 item 5, "every id x DLC with random payloads": a storm of frames
-into an IDLE controller through ctypes (build/libctrl_testhook.so over
-build/libfwcore.so), and the bad-input findings that go with it.
+"""Every id x DLC with random payloads: a storm of frames into an IDLE
+controller through ctypes (build/libctrl_testhook.so over build/libfwcore.so),
+and the bad-input cases the storm once found, each kept as a test.
 
 The storm: every standard id 0..0x7FF x DLC 0..8, a sample of 29-bit
 extended ids x DLC 0..8 (plus the extended twins of our own ids), RTR and
@@ -35,6 +35,8 @@ from helpers.ctrl import (CART_GOAL, COMMAND, COMMAND_ACK, CMD_CLEAR_FAULT, CMD_
                           JOINT_TARGET, NODE_MASK, PARAM_ACK, PARAM_GET, PARAM_SET, RX_LENGTH,
                           TORQUE, TX_LENGTH, BOOT, Ctrl, Frame, load_testhook, cart_goal,
                           goal_status_of, torque_of)
+
+pytestmark = pytest.mark.unit
 
 NODE = 1
 FD_LENGTHS = (12, 16, 20, 24, 32, 48, 64)
@@ -198,15 +200,15 @@ def test_frame_storm_idle(hook, lockstep):
         assert seen[what] > 0, f"the storm had no {what} frame: {seen}"
 
 
-# ---- findings (issue 5 item 5): each test fails until ctrl.c is fixed -------
+# ---- bad input the storm found (each a regression test) ----------------------
 
 @pytest.mark.parametrize("flag", [FLAG_EXTENDED, FLAG_REMOTE, FLAG_FD, FLAG_ERROR],
                          ids=["extended", "rtr", "fd", "error"])
 def test_flagged_frames_on_our_tx_ids_are_counted(hook, flag):
     """An extended (or RTR/FD/error) frame whose id equals one of our
     transmit ids | node is not our frame: it is an extended/standard mismatch
-    at our node and must be counted, like the same flags on a received id.
-    fw_ctrl_on_frame returns for the transmit ids before the flag check."""
+    at our node and must be counted, like the same flags on a received id
+    (the flag check comes before the transmit ids are passed over)."""
     ctrl = Ctrl(hook, node=NODE)
     ctrl.encoder(0)
     for base in sorted(IGNORED_BASES):
@@ -217,8 +219,8 @@ def test_flagged_frames_on_our_tx_ids_are_counted(hook, flag):
 
 def test_unreachable_goal_is_counted(hook):
     """A goal outside the workspace is refused with a reason frame and, like
-    every refused frame (issue 5 item 5: "counted always"; JOINT_TARGET beyond
-    the limits is), counted in frames_rejected."""
+    every refused frame ("counted always"; JOINT_TARGET beyond the limits
+    is), counted in frames_rejected."""
     ctrl = Ctrl(hook, node=NODE)
     ctrl.encoder(0)
     ctrl.command(CMD_ENABLE)
@@ -235,7 +237,7 @@ def test_lockstep_resend_after_stop_has_zero_torque(hook, stop):
     """Lockstep answers a resent encoder tick with the cached TORQUE_SETPOINT.
     After an e-stop (or DISABLE) the cache still holds the ENABLED answer:
     the resend must carry zero torque and the brake (fw/ctrl.h: outside
-    ENABLED the torque is zero; issue 5: e-stop -> zero torque in the next
+    ENABLED the torque is zero; an e-stop is zero torque in the next
     torque frame)."""
     ctrl = Ctrl(hook, lockstep=True, node=NODE)
     ctrl.encoder(0)
@@ -260,7 +262,7 @@ def test_lockstep_resend_after_stop_has_zero_torque(hook, stop):
 
 def test_estop_before_first_encoder_frame_latches(hook):
     """An e-stop in BOOT enters ESTOP; the first encoder frame must not
-    leave it (only CLEAR_FAULT does). on_encoder sets IDLE unconditionally."""
+    leave it (only CLEAR_FAULT does)."""
     ctrl = Ctrl(hook, node=NODE)
     ctrl.estop()
     assert ctrl.state == ESTOPPED
@@ -270,9 +272,9 @@ def test_estop_before_first_encoder_frame_latches(hook):
 
 def test_no_enable_without_encoder_feedback(hook):
     """ESTOP then CLEAR_FAULT before any encoder frame gives IDLE without a
-    reading; ENABLE then tracks a set point of zeros and, in real time, no
-    encoder watchdog runs (it counts only after the first frame). ENABLE
-    must be refused until an encoder frame has been seen."""
+    reading: ENABLE must be refused until an encoder frame has been seen (it
+    would track a set point of zeros, and in real time no encoder watchdog
+    runs before the first frame)."""
     ctrl = Ctrl(hook, node=NODE)
     ctrl.estop()
     ctrl.command(CMD_CLEAR_FAULT)

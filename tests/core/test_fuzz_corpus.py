@@ -18,6 +18,8 @@ import pytest
 
 from helpers import BUILD, ROOT, built
 
+pytestmark = pytest.mark.unit
+
 HARNESSES = ["ctrl", "pycan_msgpack"]
 
 

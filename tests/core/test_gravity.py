@@ -18,7 +18,9 @@ import tomllib
 import numpy as np
 import pytest
 
-from armproto import ROOT
+from helpers import ROOT
+
+pytestmark = pytest.mark.unit
 
 TOL_NM = 5e-4
 

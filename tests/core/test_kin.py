@@ -1,5 +1,5 @@
-"""Accuracy and robustness of the fixed-point kinematics (firmware/core, issue 3)
-against the double-precision numpy oracle (tests/reference.py).
+"""Accuracy and robustness of the fixed-point kinematics (firmware/core)
+against the double-precision numpy oracle (tests/helpers/reference.py).
 
 Inputs are quantised to the core's formats first (Q28 rad, Q24 m) and the
 oracle is evaluated at the quantised values, so the errors measured are the
@@ -24,11 +24,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from helpers import reference as ref
-from armhil import ROOT, fwcore
+from armhil import fwcore
 from armhil.fwcore import Branch, Reason, Robot
+from helpers import ROOT, reference as ref
 
-pytestmark = pytest.mark.usefixtures("fwcore_lib")
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("fwcore_lib")]
 
 N = 100_000
 BAND_M = 1e-3

@@ -8,6 +8,8 @@ import ctypes
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.unit
+
 Q16, Q28, Q44 = 1 << 16, 1 << 28, 1 << 44
 
 

@@ -18,6 +18,8 @@ import pytest
 
 from helpers import built
 
+pytestmark = pytest.mark.unit
+
 REPORT = re.compile(r"runtime error|AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer")
 
 

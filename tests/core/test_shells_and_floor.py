@@ -2,7 +2,7 @@
 through armhil.fwcore): goals on the outer and the inner shell, sent at the
 wire's resolution, are reachable and reached at the nearest point of the
 shell; one resolution outside is the tolerance, no more; the floor holds for
-the tip and for the elbow. The numpy oracle is tests/reference.py.
+the tip and for the elbow. The numpy oracle is tests/helpers/reference.py.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from helpers import reference as ref
 from armhil import fwcore
 from armhil.fwcore import Branch, Reason, Robot
 
-pytestmark = pytest.mark.usefixtures("fwcore_lib")
+pytestmark = [pytest.mark.unit, pytest.mark.usefixtures("fwcore_lib")]
 
 RES = fwcore.wire_goal_resolution_m()           # 0.1 mm, GOAL_X's scale
 AZIMUTHS = [0, 37, 90, 143, 179, 251, 300]       # deg (180: q0 = pi, beyond +-3.1415)
@@ -60,7 +60,7 @@ def test_goals_on_a_shell_are_reachable(robot, radius):
         check_reached_on_shell(robot, p, radius)
 
 
-def test_the_issue_goals_on_the_outer_shell():
+def test_the_coursework_goals_on_the_outer_shell():
     """(1.2, 0, 2.6): |p - shoulder| = 2 m exactly, rejected before the
     tolerance (neither coordinate is exact in Q24); (0, -2, 1) straight out."""
     for p in ([1.2, 0.0, 2.6], [0.0, -2.0, 1.0]):

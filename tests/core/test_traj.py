@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.unit
+
 Q16, Q28 = 1 << 16, 1 << 28
 I3 = ctypes.c_int32 * 3
 

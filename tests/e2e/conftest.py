@@ -9,7 +9,7 @@ import subprocess
 import pytest
 
 from helpers.makerun import MakeRun
-from helpers.scripted_plant import start_firmware
+from helpers.scripted_plant import FakePlant, scripted_firmware
 
 
 @pytest.fixture
@@ -45,13 +45,7 @@ def busy_loops():
 
 
 @pytest.fixture
-def bare_firmware(bus_channel, tmp_path):
-    """The firmware in lockstep with the test as its plant."""
-    interface, _ = bus_channel
-    p, bus = start_firmware(interface, tmp_path)
-    try:
-        yield bus
-    finally:
-        p.terminate()
-        p.wait(10)
-        bus.shutdown()
+def plant(bus_channel, tmp_path):
+    """The firmware in lockstep, the test as its plant (FakePlant, not booted yet)."""
+    with scripted_firmware(*bus_channel, tmp_path) as bus:
+        yield FakePlant(bus)

@@ -4,10 +4,10 @@ the cause), zero torque and the brake from that tick on, and the way out
 (CLEAR_FAULT, then ENABLE, and torque again). Thresholds are read from
 configs/rates.toml, the configuration the firmware was started with.
 
-Lockstep faults use a scripted plant (scripted_plant.FakePlant): the test
-chooses every encoder frame. ENCODER_TIMEOUT only exists in real time; it is
-provoked on the real plant (--stop-encoder) and counted in the firmware's own
-ticks."""
+Lockstep faults use a scripted plant (helpers.scripted_plant.FakePlant, the
+`plant` fixture): the test chooses every encoder frame. ENCODER_TIMEOUT only
+exists in real time; it is provoked on the real plant (--stop-encoder) and
+counted in the firmware's own ticks."""
 
 from __future__ import annotations
 
@@ -15,8 +15,11 @@ import pytest
 
 from armproto import config
 from armproto.dbc import codes
-from armhil.client import joint_target_frame, read_status, send_command, set_param
-from helpers.scripted_plant import HOME, FakePlant, start_firmware, stopped, torque
+from armhil.client import joint_target_frame, read_status, send_command
+from helpers.bus import ANSWER_S, WAIT_S
+from helpers.scripted_plant import HOME, stopped, torque
+
+pytestmark = pytest.mark.stack
 
 FAULT = codes("FW_STATUS", "FS_FAULT")
 RATES = config.rates()
@@ -28,23 +31,11 @@ def ticks(ms: float) -> int:
     return round(ms * 1e-3 / TICK_S)
 
 
-@pytest.fixture
-def plant(bus_channel, tmp_path):
-    interface, _ = bus_channel
-    p, bus = start_firmware(interface, tmp_path)
-    try:
-        yield FakePlant(bus)
-    finally:
-        p.terminate()
-        p.wait(10)
-        bus.shutdown()
-
-
 def status(plant) -> dict:
     """The next heartbeat, stepping the scripted plant (lockstep heartbeats
     come every status_divider ticks)."""
     plant.seen.clear()
-    for _ in range(round(RATES["control_hz"] / RATES["status_hz"]) + 1):
+    for _ in range(round(RATES["control_hz"] / RATES["status_hz"]) + 2):   # one more: seen a step late
         assert plant.step(plant_q(plant)) is not None
         for n, s in plant.seen:
             if n == "FW_STATUS":
@@ -60,10 +51,10 @@ def assert_way_out(plant):
     """FAULT stays latched (ENABLE refused) until CLEAR_FAULT; then ENABLE gives torque back."""
     s = status(plant)
     assert int(s["FS_STATE"]) == 3
-    assert send_command(plant.bus, 1, "enable")["result"] == "wrong_state"
+    assert plant.command("enable")["result"] == "wrong_state"
     assert stopped(plant.step(plant_q(plant)))
-    assert send_command(plant.bus, 1, "clear") == {"result": "ok", "state": "IDLE"}
-    assert send_command(plant.bus, 1, "enable") == {"result": "ok", "state": "ENABLED"}
+    assert plant.command("clear") == {"result": "ok", "state": "IDLE"}
+    assert plant.command("enable") == {"result": "ok", "state": "ENABLED"}
     assert torque(plant.step(plant_q(plant)))["TQ_BRAKE"] == 0
 
 
@@ -126,8 +117,8 @@ def test_joint_limit_on_the_first_tick_beyond_the_margin(plant):
     # still beyond the limit, ENABLE faults again at once: the way out starts
     # with moving the arm back inside (here the scripted arm, 5 mrad a tick)
     plant.q = q_of(k)
-    assert send_command(plant.bus, 1, "clear")["result"] == "ok"
-    assert send_command(plant.bus, 1, "enable")["result"] == "ok"
+    assert plant.command("clear")["result"] == "ok"
+    assert plant.command("enable")["result"] == "ok"
     assert stopped(plant.step(plant.q))
     assert int(status(plant)["FS_FAULT"]) == FAULT["joint_limit"]
     while plant.q[2] > start:
@@ -143,8 +134,8 @@ def test_torque_saturation_after_exactly_its_time(plant):
     output, so a tick's check sees the ticks before it)."""
     plant.boot()
     # effort_limit may not go below i_clamp (neither moves the other): the clamp first
-    assert set_param(plant.bus, 1, 0, "i_clamp", 100.0) == {"result": "ok", "value": 100.0}
-    assert set_param(plant.bus, 1, 0, "effort_limit", 100.0) == {"result": "ok", "value": 100.0}
+    assert plant.set_param(0, "i_clamp", 100.0) == {"result": "ok", "value": 100.0}
+    assert plant.set_param(0, "effort_limit", 100.0) == {"result": "ok", "value": 100.0}
     plant.bus.send(joint_target_frame(1, [0.2, 0.6, -1.2], "step", 4))
     at_limit = []
     n = ticks(SAFETY["saturation_ms"])
@@ -156,7 +147,7 @@ def test_torque_saturation_after_exactly_its_time(plant):
     assert k == n + 1 and len(at_limit) == n, f"stopped on tick {k}, saturation_ms is {n} ticks"
     assert all(t == pytest.approx(100.0, abs=0.05) for t in at_limit)
     assert int(status(plant)["FS_FAULT"]) == FAULT["torque_saturation"]
-    assert set_param(plant.bus, 1, 0, "effort_limit", 3000.0)["result"] == "ok"
+    assert plant.set_param(0, "effort_limit", 3000.0)["result"] == "ok"
     assert_way_out(plant)
 
 
@@ -180,7 +171,7 @@ def test_encoder_timeout_in_real_time(make_stack):
     stack, bus = make_stack(lockstep=False, realtime_sched=True,
                             plant_extra=["--stop-encoder", "3.0:4.0"])
     seen = []
-    for d in frames(bus, stack.node, 60.0):
+    for d in frames(bus, stack.node, WAIT_S):
         seen.append(d)
         if d[0] == "FW_STATUS" and int(d[1]["FS_STATE"]) == 3:
             break
@@ -195,11 +186,11 @@ def test_encoder_timeout_in_real_time(make_stack):
     assert first == ticks(RATES["encoder_timeout_ms"]), [s["TQ_BRAKE"] for s in after]
     assert all(s["TQ_BRAKE"] == 1 and s["TQ_TAU0"] == s["TQ_TAU1"] == s["TQ_TAU2"] == 0
                for s in after[first:])
-    assert send_command(bus, stack.node, "enable")["result"] == "wrong_state"
-    for n, sig in frames(bus, stack.node, 30.0):   # until the firmware uses encoder frames again
+    assert send_command(bus, stack.node, "enable", timeout_s=ANSWER_S)["result"] == "wrong_state"
+    for n, sig in frames(bus, stack.node, WAIT_S):   # until the firmware uses encoder frames again
         if n == "TORQUE_SETPOINT" and int(sig["TQ_TICK"]) != last_tick:
             break
-    assert send_command(bus, stack.node, "clear") == {"result": "ok", "state": "IDLE"}
-    assert send_command(bus, stack.node, "enable") == {"result": "ok", "state": "ENABLED"}
-    s = read_status(bus, stack.node)
+    assert send_command(bus, stack.node, "clear", timeout_s=ANSWER_S) == {"result": "ok", "state": "IDLE"}
+    assert send_command(bus, stack.node, "enable", timeout_s=ANSWER_S) == {"result": "ok", "state": "ENABLED"}
+    s = read_status(bus, stack.node, ANSWER_S)
     assert s["state"] == "ENABLED" and s["fault"] == "NONE"

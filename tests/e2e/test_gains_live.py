@@ -1,4 +1,6 @@
-"""Gains changed over CAN while the arm moves; bad gain frames."""
+"""Gains changed over CAN while the arm moves (on the rig: the new gain lands
+at a tick of the test's choosing), and bad gain frames (on a Stack: RTR and
+extended frames, which the rig does not send, are among them)."""
 
 from __future__ import annotations
 
@@ -6,63 +8,40 @@ import can
 import numpy as np
 import pytest
 
-from armhil.client import get_param, joint_target_frame, read_status, set_param
-from armproto.dbc import decode, frame_id
-from armproto.ticks import TickClock
+from armhil.client import get_param, read_status
+from armproto.dbc import decode, encode, frame_id
+from helpers.bus import ANSWER_S
 
-
-def collect(bus, node, n_ticks, on_tick=None):
-    """Per tick: encoder q1, set point q1 (trace, every 2nd tick), torque 1;
-    and the tick index at which each PARAM_ACK arrived."""
-    clock = TickClock()
-    q, sp, tau, acks = {}, {}, {}, []
-    while True:
-        rx = bus.recv(timeout=2.0)
-        assert rx is not None, "bus went silent"
-        d = decode(rx, node)
-        if d is None:
-            continue
-        name, s = d
-        if name == "ENCODER_FEEDBACK":
-            k = clock.on_encoder(int(s["ENC_TICK"]))
-            q[k] = s["ENC_Q1"]
-            if on_tick:
-                on_tick(k)
-            if k >= n_ticks:
-                return q, sp, tau, acks
-        elif name == "SETPOINT_TRACE" and clock.step is not None:
-            sp[clock.place(int(s["SP_TICK"]))] = s["SP_Q1"]
-        elif name == "TORQUE_SETPOINT" and clock.step is not None:
-            tau[clock.place(int(s["TQ_TICK"]))] = s["TQ_TAU1"]
-        elif name == "PARAM_ACK":
-            acks.append(clock.step)
+pytestmark = pytest.mark.stack
 
 
 def param_frame(node, joint, param, value_q16, seq):
-    from armproto.dbc import encode
     return encode("PARAM_SET", node, PS_SEQ=seq, PS_JOINT=joint, PS_PARAM=param,
                   PS_VALUE=value_q16 / 65536)
 
 
+def by_tick(rig, name: str) -> dict[int, float]:
+    """{tick: value} of one signal of the firmware's or the plant's frames."""
+    ticks, values = rig.run_data.signal(name)
+    return dict(zip(ticks.tolist(), values.tolist()))
+
+
 @pytest.mark.parametrize("gain,old,new", [("i", 2000.0, 8000.0), ("p", 6000.0, 20000.0)])
-def test_gain_change_mid_move_has_no_bump_beyond_its_own_effect(lockstep_stack, gain, old, new):
-    stack, bus = lockstep_stack
-    node = stack.node
-    assert set_param(bus, node, 1, gain, old)["result"] == "ok"
+def test_gain_change_mid_move_has_no_bump_beyond_its_own_effect(rig, gain, old, new):
+    rig.enable()
+    assert rig.set_param(gain, old, joint=1).result == "ok"
     # a 50 Hz derivative filter takes the encoder-quantisation jitter out of the
     # torque, so that a jump of a few N*m is measurable
-    assert set_param(bus, node, 1, "d_filter_hz", 50)["result"] == "ok"
+    assert rig.set_param("d_filter_hz", 50, joint=1).result == "ok"
+    k0 = rig.tick
     q_now = [0.0, 0.6, -1.2]
-    bus.send(joint_target_frame(node, [q_now[0], q_now[1] + 0.8, q_now[2]], "move", 3))
-    sent = {}
-
-    def on_tick(k):
-        if k == 400 and not sent:   # mid-move
-            bus.send(param_frame(node, 1, {"p": 0, "i": 1}[gain], round(new * 65536), 77))
-            sent["k"] = k
-    q, sp, tau, acks = collect(bus, node, 900, on_tick)
-    assert acks, "no PARAM_ACK"
-    ks = acks[-1] + 1                       # first torque computed with the new gain
+    rig.joint_target([q_now[0], q_now[1] + 0.8, q_now[2]], "move")
+    rig.run(ticks=400)                                  # mid-move
+    ack = rig.set_param(gain, new, joint=1)             # sent now, applied before the next step
+    assert ack.result == "ok"
+    ks = k0 + 400 + 1                                   # first torque computed with the new gain
+    rig.run(until=lambda r: r.tick >= k0 + 900, max_ticks=900)
+    q, sp, tau = by_tick(rig, "ENC_Q1"), by_tick(rig, "SP_Q1"), by_tick(rig, "TQ_TAU1")
     # Compare straight-line fits on either side of the switch (30 ticks
     # before, 8 after: the response to the new gain bends the torque soon),
     # evaluated at the switching tick.
@@ -81,14 +60,19 @@ def test_gain_change_mid_move_has_no_bump_beyond_its_own_effect(lockstep_stack, 
     assert abs(jump - own) <= 2 * noise + 1.0 + 0.15 * abs(own)
     if gain == "p":
         assert abs(own) > 5 and jump * own > 0   # the jump is there and measurable
-    assert get_param(bus, node, 1, gain)["value"] == pytest.approx(new)
+    assert rig.get_param(gain, joint=1).value == pytest.approx(new)
 
 
 def test_bad_gain_frames_are_rejected_and_leave_the_gains_alone(lockstep_stack):
     stack, bus = lockstep_stack
     node = stack.node
-    before = {(j, g): get_param(bus, node, j, g)["value"] for j in range(3) for g in ("p", "i", "d", "i_clamp")}
-    rejected_before = read_status(bus, node, 2.0)["frames_rejected"]
+
+    def gains():
+        return {(j, g): get_param(bus, node, j, g, timeout_s=ANSWER_S)["value"]
+                for j in range(3) for g in ("p", "i", "d", "i_clamp")}
+
+    before = gains()
+    rejected_before = read_status(bus, node, ANSWER_S)["frames_rejected"]
     cases = [
         ((1, 0, 40000.0), "out_of_range"),   # p above the 30000 ceiling
         ((1, 3, 5000.0), "out_of_range"),    # i_clamp above the effort limit
@@ -113,9 +97,8 @@ def test_bad_gain_frames_are_rejected_and_leave_the_gains_alone(lockstep_stack):
                 can.Message(arbitration_id=pid, is_remote_frame=True, dlc=8, is_extended_id=False),
                 can.Message(arbitration_id=pid, data=bytes(8), is_extended_id=True)):
         bus.send(msg)
-    after = {(j, g): get_param(bus, node, j, g)["value"] for j in range(3) for g in ("p", "i", "d", "i_clamp")}
-    assert after == before
-    s = read_status(bus, node, 2.0)
+    assert gains() == before
+    s = read_status(bus, node, ANSWER_S)
     while s["frames_rejected"] == rejected_before:  # heartbeats keep coming; take a fresh one
-        s = read_status(bus, node, 2.0)
+        s = read_status(bus, node, ANSWER_S)
     assert (s["frames_rejected"] - rejected_before) % 65536 >= len(cases) + 3

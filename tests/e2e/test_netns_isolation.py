@@ -18,7 +18,9 @@ import textwrap
 
 import pytest
 
-from armhil import ROOT
+from helpers import ROOT
+
+pytestmark = pytest.mark.stack
 
 # Every UDP datagram that reaches B's end of the wire, whatever its group or
 # port (a raw packet socket sees them all), until the test says stop.

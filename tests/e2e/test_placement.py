@@ -8,6 +8,8 @@ import os
 
 import pytest
 
+pytestmark = pytest.mark.stack
+
 
 def cpus_of(stack):
     return {name: os.sched_getaffinity(c.pid) for name, c in stack.children.items()}

@@ -7,6 +7,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.stack
+
 
 def vm_locked_kb(pid: int) -> int:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():

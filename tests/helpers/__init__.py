@@ -1,11 +1,24 @@
-"""Helpers of the test suite, in one place (tests/ is on sys.path through the
-root conftest, so tests import them as `helpers`, `helpers.ctrl`, `helpers.link`).
+"""Helpers of the test suite, in one place (pytest puts tests/ on the path:
+pyproject.toml's pythonpath), imported as `helpers`, `helpers.bus`, ...:
 
-  helpers          the repository's paths and `built()`: a build product
-                   `make test` made before pytest started (no test runs make)
+  helpers          the repository's paths (ROOT, BUILD) and built(): a build
+                   product `make test` made before pytest started
+  helpers.bus      a test's own bus (fresh_group, channel_for_test), reading a
+                   bus until something happens (pump, last), the waits' guards
+  helpers.stack    firmware + plant as processes on a test's bus (running_stack)
+  helpers.rig      a joint step on the rig, measured as `armctl step` does
+  helpers.cli      armctl as a process (armctl) and its main() here (armctl_here)
   helpers.ctrl     one fw_ctrl_t through ctypes (build/libctrl_testhook.so),
                    frames built from the DBC
   helpers.link     the Linux port's CAN link probes (build/port_probe*)
+  helpers.pycan    python-can messages as comparable values
+  helpers.reference     numpy oracle of the kinematics
+  helpers.plant_model   closed-form oracle of the plant's dynamics
+  helpers.plant_fakes   a firmware stand-in for the plant's bus tests
+  helpers.scripted_plant  the test as the firmware's lockstep plant
+  helpers.trace    the traced run, and reading recordings and CAN logs back
+  helpers.makerun  `make run` as a user runs it; helpers/bus_stats.py, the
+                   listener it starts on the stack's bus
 """
 
 from __future__ import annotations

@@ -17,6 +17,19 @@ CODEC_LIB = BUILD / "libpycan_msgpack.so"
 FLAG_EXTENDED, FLAG_REMOTE, FLAG_FD, FLAG_ERROR = 0x01, 0x02, 0x04, 0x08
 
 
+def flags_of(msg) -> int:
+    """fw_can_frame_t's flags of a python-can message."""
+    return ((FLAG_EXTENDED if msg.is_extended_id else 0) | (FLAG_REMOTE if msg.is_remote_frame else 0)
+            | (FLAG_FD if msg.is_fd else 0) | (FLAG_ERROR if msg.is_error_frame else 0))
+
+
+def probe_open(spec: str, *extra: str) -> tuple[int, str]:
+    """Open the link `spec` in build/port_probe and quit: (exit code, its first line)."""
+    r = subprocess.run([str(PROBE), "link", spec, *extra], input="quit\n",
+                       capture_output=True, text=True, timeout=10)
+    return r.returncode, r.stdout.strip().splitlines()[0] if r.stdout.strip() else r.stderr
+
+
 class FwCanFrame(ctypes.Structure):
     """fw_can_frame_t (firmware/core/include/fw/can_frame.h)."""
     _fields_ = [("id", ctypes.c_uint32), ("len", ctypes.c_uint8),

@@ -13,11 +13,12 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from . import ROOT
+from .bus import ANSWER_S
+from .cli import ARMCTL
+
 NS = ROOT / "scripts" / "armhil-ns"
-PY = sys.executable
-ARMCTL = [PY, "-m", "armctl.main"]
-BUS_STATS = [PY, str(ROOT / "tests" / "helpers" / "bus_stats.py")]
+BUS_STATS = [sys.executable, str(ROOT / "tests" / "helpers" / "bus_stats.py")]
 
 
 class MakeRun:
@@ -61,6 +62,12 @@ class MakeRun:
         """CMD on this stack's bus, as a user's second terminal runs it."""
         return subprocess.run([str(NS), "exec", "--run", self.name, "--", *cmd], cwd=ROOT,
                               env=self.env, capture_output=True, text=True, timeout=timeout, **kw)
+
+    def armctl(self, *args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
+        """armctl ARGS on this stack's bus (a command that talks to the
+        firmware), its answers awaited ANSWER_S: a loaded machine's pauses are
+        not what a make-run test checks."""
+        return self.exec(*ARMCTL, *args, "--timeout", str(ANSWER_S), timeout=timeout)
 
     def popen(self, *cmd: str) -> subprocess.Popen:
         return subprocess.Popen([str(NS), "exec", "--run", self.name, "--", *cmd], cwd=ROOT,

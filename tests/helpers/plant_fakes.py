@@ -1,4 +1,5 @@
-"""A firmware stand-in for the plant's bus tests."""
+"""A firmware stand-in for the plant's bus tests, and what a lockstep run over
+the bus must reproduce exactly: the same torques stepped without CAN."""
 
 from __future__ import annotations
 
@@ -81,3 +82,14 @@ class FakeFirmware(threading.Thread):
         last encoder frame included), so the record is complete."""
         self.stop_evt.set()
         self.join(10.0)
+
+
+def stepped_directly(robot_cfg, ticks: int, tau=TAU, home=None):
+    """The joint angles after `ticks` steps of constant torques, no CAN: what
+    the bridge in lockstep must reproduce exactly."""
+    from sim_bridge.plant import Plant
+
+    with Plant(robot_cfg, home=home) as pl:
+        for _ in range(ticks):
+            pl.step(list(tau))
+        return pl.joint_positions()

@@ -5,48 +5,50 @@ test's to choose, so a watchdog's tick can be asserted exactly."""
 
 from __future__ import annotations
 
-import random
 import subprocess
 import time
+from contextlib import contextmanager
 
 from armproto import config
 from armproto.bus import link_spec, open_bus
 from armproto.dbc import decode, encode
 from armhil.launch import Firmware
 
+from .bus import ANSWER_S, WAIT_S, fresh_group
+
 HOME = (0.0, 0.6, -1.2)
 
 
-def channel():
-    return f"239.74.{random.randint(0, 255)}.{random.randint(1, 254)}"
-
-
-def start_firmware(interface, tmp_path, extra=(), lockstep=True):
-    ch = channel()
-    cmd = Firmware.at().command(link_spec(interface, ch), node=1, lockstep=lockstep,
+@contextmanager
+def scripted_firmware(interface: str, channel: str, log_dir, extra=(), lockstep: bool = True):
+    """build/armfw on a bus of its own (channel, or a fresh group on
+    udp_multicast) with the default configuration; yields a bus on it."""
+    if interface == "udp_multicast":
+        channel = fresh_group()[0]
+    cmd = Firmware.at().command(link_spec(interface, channel), node=1, lockstep=lockstep,
                                 gains=config.gains("default"), extra=extra)
-    log = open(tmp_path / "fw.log", "w")
-    p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-    return p, open_bus(interface, ch)
+    with open(log_dir / "fw.log", "w") as log:
+        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    bus = open_bus(interface, channel)
+    try:
+        yield bus
+    finally:
+        p.terminate()
+        p.wait(10)
+        bus.shutdown()
 
 
 def enc(tick, q=HOME):
     return encode("ENCODER_FEEDBACK", 1, ENC_TICK=tick, ENC_Q0=q[0], ENC_Q1=q[1], ENC_Q2=q[2])
 
 
-def answer(bus, timeout=1.0):
-    """The next TORQUE_SETPOINT, or None."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        rx = bus.recv(timeout=0.05)
-        d = decode(rx, 1) if rx is not None else None
-        if d and d[0] == "TORQUE_SETPOINT":
-            return rx, d[1]
-    return None
-
-
 class FakePlant:
-    """The test as the firmware's lockstep plant: one encoder frame, one answer."""
+    """The test as the firmware's lockstep plant: one encoder frame, one answer.
+
+    step() returns the answer to its own tick (matched by TQ_TICK). The rest
+    of the firmware's step (trace, heartbeat, counters) follows its torque
+    frame and is read on the way to the next answer, so a step's frames are
+    in seen once the next step has returned, as on the rig (armrig)."""
 
     def __init__(self, bus):
         self.bus, self.tick, self.seen = bus, -1, []
@@ -55,33 +57,29 @@ class FakePlant:
         self.bus.send(enc(tick % 128, q))
 
     def step(self, q=HOME):
-        """Next tick; returns the torque answer's raw frame (or None) and keeps
-        every other frame the firmware sent meanwhile in self.seen."""
+        """Next tick; returns the torque answer's raw frame (or None), keeping
+        every frame read on the way in self.seen."""
         self.tick += 1
         self.send(self.tick, q)
-        return self.collect()
+        return self.collect(tick=self.tick)
 
-    def collect(self, timeout=1.0):
+    def collect(self, timeout=ANSWER_S, tick=None):
+        """The next TORQUE_SETPOINT (of `tick`, if given: an answer to an
+        older tick, a resend's, goes by) within timeout, else None; every
+        decoded frame read goes to self.seen."""
         deadline = time.monotonic() + timeout
-        got = None
-        while time.monotonic() < deadline:
-            rx = self.bus.recv(timeout=0.02 if got else 0.05)
-            if rx is None:
-                if got is not None:
-                    return got
-                continue
-            d = decode(rx, 1)
+        while (left := deadline - time.monotonic()) > 0:
+            rx = self.bus.recv(timeout=min(0.05, left))
+            d = decode(rx, 1) if rx is not None else None
             if d is None:
                 continue
             self.seen.append(d)
-            if d[0] == "TORQUE_SETPOINT" and got is None:
-                got = rx
-        return got
+            if d[0] == "TORQUE_SETPOINT" and (tick is None or int(d[1]["TQ_TICK"]) == tick % 128):
+                return rx
+        return None
 
-    def boot(self, q=HOME, enable=True, wall_s=20.0):
+    def boot(self, q=HOME, enable=True, wall_s=WAIT_S):
         """Tick 0 until the firmware answers (it starts holding q), then ENABLE."""
-        from armhil.client import send_command
-
         deadline = time.monotonic() + wall_s
         self.send(0, q)
         while self.collect(0.05) is None:
@@ -89,8 +87,20 @@ class FakePlant:
             self.send(0, q)
         self.tick = 0
         if enable:
-            assert send_command(self.bus, 1, "enable") == {"result": "ok", "state": "ENABLED"}
+            assert self.command("enable") == {"result": "ok", "state": "ENABLED"}
         return self
+
+    def command(self, name: str) -> dict:
+        """COMMAND (enable, disable, clear) and its COMMAND_ACK, between ticks."""
+        from armhil.client import send_command
+
+        return send_command(self.bus, 1, name, timeout_s=ANSWER_S)
+
+    def set_param(self, joint: int, name: str, value: float) -> dict:
+        """PARAM_SET and its PARAM_ACK, between ticks."""
+        from armhil.client import set_param
+
+        return set_param(self.bus, 1, joint, name, value, timeout_s=ANSWER_S)
 
     def counters(self):
         """Step until all four FW_COUNTERS pages are fresh; merged counters."""
@@ -106,8 +116,6 @@ class FakePlant:
 
     def last(self, name):
         return next(sig for n, sig in reversed(self.seen) if n == name)
-
-
 
 
 def torque(frame) -> dict:

@@ -1,9 +1,11 @@
-"""Reading armhil recordings and CAN logs back for the trace tests, independently
-of the tracer: Rerun's own RRD reader, python-can's LogReader, cantools."""
+"""The trace tests' traced run, and reading armhil recordings and CAN logs
+back independently of the tracer: Rerun's own RRD reader, python-can's
+LogReader, cantools."""
 
 from __future__ import annotations
 
 import subprocess
+import time
 import warnings
 from collections import defaultdict
 from dataclasses import dataclass
@@ -14,11 +16,14 @@ import numpy as np
 
 from armproto.dbc import NODE_MASK, db
 
-ROOT = Path(__file__).resolve().parents[2]
-
-# the traced run (tests/host/conftest.py, traced_run)
+# the traced run (traced_run below; tests/host/conftest.py shares one per session)
 GOALS = ((1.2, 0.5, 1.4), (3.0, 1.0, 1.0), (0.5, -1.0, 1.8))   # the middle one is unreachable
 GAIN = (1, "p", 2000.0)
+#: The traced stack is paced at this real-time factor: at full lockstep speed
+#: (~80 000 frames/s) a Python reader on a loaded machine falls behind for good
+#: and its socket drops frames, which would be the machine's failure, not the
+#: tracer's (the checks need every frame on both sockets).
+TRACED_RTF = 2.0
 
 
 @dataclass
@@ -109,3 +114,42 @@ class Counter(can.Listener):
             name = self.ids.get(msg.arbitration_id & ~NODE_MASK)
             if name:
                 self.by_name[name] += 1
+
+
+def traced_run(out: Path) -> TracedRun:
+    """Firmware + plant in (paced) lockstep, GOALS sent one after the other
+    and GAIN set; on two more buses the tracer (to out/run.rrd) and the
+    independent witnesses, a CAN log (out/run.blf) and a Counter. The stack is
+    stopped before the listeners close, so each has seen every frame."""
+    from armhil.canlog import CanLog, Tap
+    from armhil.client import send_goal, set_param
+    from armhil.trace import Tracer
+    from armproto.bus import open_bus
+
+    from .bus import ANSWER_S, WAIT_S, channel_for_test
+    from .stack import running_stack
+
+    interface, channel = channel_for_test()
+    node = 1
+    tracer_bus = open_bus(interface, channel)
+    witness_bus = open_bus(interface, channel)
+    tracer = Tracer(out / "run.rrd", node=node)
+    log, counter = CanLog(out / "run.blf"), Counter(node)
+    taps = [Tap(tracer_bus, [tracer]), Tap(witness_bus, [log, counter])]
+    events = []
+    try:
+        with running_stack(out, interface, channel, lockstep=True, rtf=TRACED_RTF) as (stack, bus):
+            assert stack.node == node
+            for k, xyz in enumerate(GOALS):
+                w = send_goal(bus, node, xyz, goal_id=k + 1, wait=True, timeout_s=WAIT_S)
+                events.append([e.status for e in w.events])
+            a = set_param(bus, node, GAIN[0], GAIN[1], GAIN[2], timeout_s=ANSWER_S)
+            assert a["result"] == "ok"
+        time.sleep(1.0)               # the stack has stopped: every listener drains
+    finally:
+        for tap in taps:
+            tap.close()
+        tracer_bus.shutdown()
+        witness_bus.shutdown()
+    return TracedRun(out / "run.rrd", out / "run.blf", tracer, counter, node, interface, channel,
+                     events)

@@ -1,31 +1,29 @@
-"""armctl busload: CRC-15, bit stuffing, the worst-case bound, the computed
-and the measured load.
+"""armhil.busload: CRC-15, bit stuffing, the worst-case bound, the computed
+load, and the measured load from a scripted bus (no bus of its own).
 
-Pass criteria are in the asserts; the ones that matter for issue 5 item 8:
+Pass criteria are in the asserts; those that matter most:
 - the default configuration's computed worst case is <= 40 % of 1 Mbit/s;
-- the DBC's cycle times are the ones configs/rates.toml makes the stack use;
-- on a running real-time stack the measured load is 0.5x..1.1x the computed
-  worst case and ENCODER_FEEDBACK / TORQUE_SETPOINT run at ~1000 frames/s.
+- the DBC's cycle times are the ones configs/rates.toml makes the stack use.
+The load measured on a running stack: test_busload_measured.py; the CLI:
+tests/cli/test_busload_cli.py.
 """
 
 from __future__ import annotations
 
 import itertools
-import json
-import os
 import random
-import subprocess
-import sys
 
 import can
 import pytest
 
-from armproto import ROOT, ArmhilError, config
+from armproto import ArmhilError, config
 from armhil.busload import (computed_load, config_cycle_times, crc15, cycle_time_mismatches,
                             exact_worst_case_bits, format_table, frame_bit_sequence, frame_bits,
                             max_stuff_bits, measure, message_bits, stuff_bit_count,
                             worst_case_bits)
-from armproto.dbc import db, decode
+from armproto.dbc import db
+
+pytestmark = pytest.mark.unit
 
 RNG = random.Random(20240505)
 
@@ -229,7 +227,7 @@ def test_default_configuration_computed_load():
     assert load.frames_per_s == pytest.approx(2630.0)
     assert load.bits_per_s == pytest.approx(355_050.0)
     assert load.percent == pytest.approx(35.505)
-    assert load.percent <= 40.0, "issue 5: default configuration must stay <= 40 % of 1 Mbit/s"
+    assert load.percent <= 40.0, "the default configuration must stay <= 40 % of 1 Mbit/s"
 
 
 def test_computed_load_scales_with_nodes_and_bitrate():
@@ -310,114 +308,3 @@ def test_measure_counts_exact_lengths_inside_the_window():
     bus = ScriptedBus(Clock(t0), [stale] + frames + [late])
     only2 = measure(bus, 1.0, node=2, clock=bus.clock)
     assert [r.frame_id for r in only2.rows] == [0x012]
-
-
-# ---- the CLI -----------------------------------------------------------------------
-
-def armctl(*args, **kw):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "host"))
-    return subprocess.run([sys.executable, "-m", "armctl.main", "busload", *args],
-                          capture_output=True, text=True, env=env, timeout=120, **kw)
-
-
-def test_cli_computed_table_and_json():
-    r = armctl()
-    assert r.returncode == 0, r.stderr
-    assert "ENCODER_FEEDBACK" in r.stdout and "event" in r.stdout
-    assert "computed worst case: 35.51 % of 1 Mbit/s" in r.stdout
-    r = armctl("--json", "--nodes", "2", "--bitrate", "1M")
-    out = json.loads(r.stdout)
-    assert out["computed"]["total"]["percent"] == pytest.approx(71.01)
-    assert out["computed"]["nodes"] == 2 and out["config_mismatches"] == []
-
-
-def test_cli_errors_and_limit():
-    r = armctl("--bitrate", "fast")
-    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-    r = armctl("--nodes", "17")
-    assert r.returncode == 2
-    r = armctl("--max-percent", "30")
-    assert r.returncode == 1 and "exceeds" in r.stderr
-    assert armctl("--max-percent", "40").returncode == 0
-
-
-# ---- measured load, on simulated time ------------------------------------------------
-#
-# The rates a stack sends at are a property of simulated time: the frames of a
-# lockstep run, stamped with the simulated time of the tick they belong to,
-# must measure exactly the DBC's rates, however fast or slow the machine ran
-# them. A replay of those frames feeds armhil.busload.measure unchanged.
-
-class SimTimeReplay:
-    """Recorded frames with simulated-time stamps, as a bus to measure() on;
-    `clock` is the simulated time of the last frame handed out."""
-
-    def __init__(self, messages, start: float):
-        self.messages, self.i, self.now = [m for m in messages if m.timestamp >= start], 0, start
-
-    def recv(self, timeout=None):
-        if self.i >= len(self.messages):
-            self.now += 1.0                 # the recording is over: let the window close
-            return None
-        msg = self.messages[self.i]
-        self.i += 1
-        self.now = msg.timestamp
-        return msg
-
-    def clock(self):
-        return self.now
-
-
-def record_sim_time(bus, node, ticks: int):
-    """Every frame on the bus for `ticks` encoder ticks, stamped with the
-    simulated time of the latest encoder tick (1 ms a tick)."""
-    from armproto.ticks import DT_S, TickClock
-
-    clock, out = TickClock(), []
-    while clock.step is None or clock.step < ticks:
-        msg = bus.recv(timeout=5.0)
-        assert msg is not None, "the stack went silent"
-        d = decode(msg, node)
-        if d and d[0] == "ENCODER_FEEDBACK":
-            clock.on_encoder(int(d[1]["ENC_TICK"]))
-        if clock.step is None:
-            continue
-        msg.timestamp = 1.0 + clock.step * DT_S
-        out.append(msg)
-    return out
-
-
-def check_measured(measured: dict, computed_percent: float):
-    rates = {m["name"]: m["rate_hz"] for m in measured["messages"]}
-    ratio = measured["total"]["percent"] / computed_percent
-    # the worst case is a bound, real payloads stuff less: 0.5x..1.0x
-    assert 0.5 <= ratio <= 1.0, f"measured {measured['total']['percent']} % vs computed {computed_percent} %"
-    for name, hz in config_cycle_times(config.rates()).items():
-        want = 1000.0 / hz
-        assert rates.get(name, 0) == pytest.approx(want, rel=0.02, abs=1.0), \
-            f"{name} at {rates.get(name)} frames per simulated second, expected {want:g}"
-
-
-def test_measured_load_per_simulated_second(lockstep_stack):
-    stack, bus = lockstep_stack
-    frames = record_sim_time(bus, stack.node, 2600)
-    replay = SimTimeReplay(frames, start=1.3)      # 2 s of simulated time, away from the start
-    load = measure(replay, 2.0, node=stack.node, clock=replay.clock)
-    print(format_table(load))
-    check_measured(load.as_dict(), computed_load(node=stack.node).percent)
-    for row in load.rows:
-        assert row.bits_max <= exact_worst_case_bits(row.frame_id, row.length) <= worst_case_bits(row.length)
-
-
-def test_cli_measures_a_live_bus(lockstep_stack, bus_channel):
-    """The CLI on a running bus: every cyclic message measured, costed within
-    its exact worst case (no rate is asserted: wall-clock rates are the
-    machine's, see test_measured_load_per_simulated_second)."""
-    stack, _ = lockstep_stack
-    interface, channel = bus_channel
-    r = armctl("--json", "--measure", "1", "-i", interface, "-c", channel)
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
-    names = {m["name"] for m in out["measured"]["messages"]}
-    assert set(config_cycle_times(config.rates())) <= names
-    assert out["measured"]["total"]["percent"] > 0

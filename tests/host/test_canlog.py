@@ -1,13 +1,11 @@
 """CAN logs: written during a run, read back with can.LogReader and decoded by
 cantools to what was sent, replayed by `armctl replay` onto a bus where a
 listener sees the same frames, and `armctl trace --from` gives the live
-trace's series. Every format python-can writes for us round-trips."""
+trace's series. The formats themselves: test_canlog_formats.py."""
 
 from __future__ import annotations
 
-import os
 import subprocess
-import sys
 import time
 
 import can
@@ -15,10 +13,12 @@ import numpy as np
 import pytest
 
 from armproto.bus import open_bus
-from armproto.dbc import encode
-from helpers.trace import GAIN, GOALS, ROOT, decoded, log_frames, read_rrd, series
+from helpers import ROOT
+from helpers.bus import fresh_group
+from helpers.cli import ARMCTL
+from helpers.trace import GAIN, GOALS, decoded, log_frames, read_rrd, series
 
-ARMCTL = [sys.executable, "-m", "armctl.main"]
+pytestmark = pytest.mark.stack
 
 
 def frame_key(m: can.Message):
@@ -42,7 +42,7 @@ def test_replay_and_trace_from_log_match_the_live_run(traced_run, tmp_path):
     # Replay onto a fresh group (or vcan0, where the live run has ended) and listen there.
     channel = traced_run.channel
     if traced_run.interface == "udp_multicast":
-        channel = "239.74.250.17" if channel != "239.74.250.17" else "239.74.250.18"
+        channel = fresh_group()[0]
     got = []
     with open_bus(traced_run.interface, channel) as listener:
         notifier = can.Notifier(listener, [got.append], timeout=0.1)
@@ -67,26 +67,3 @@ def test_replay_and_trace_from_log_match_the_live_run(traced_run, tmp_path):
             for a, b in zip(series(live, entity), series(offline, entity)):
                 np.testing.assert_array_equal(a, b)
     assert live["/events"]["TextLog:text"] == offline["/events"]["TextLog:text"]
-
-
-FORMATS = [".blf", ".asc", ".log", ".csv", ".trc", ".mf4"]
-
-
-@pytest.mark.parametrize("suffix", FORMATS)
-def test_every_format_round_trips_armhil_frames(suffix, tmp_path):
-    from armhil.canlog import CanLog, read_log
-
-    sent = [encode("ENCODER_FEEDBACK", 1, ENC_TICK=k % 128, ENC_Q0=0.001 * k, ENC_Q1=-0.5,
-                   ENC_Q2=1.25) for k in range(300)]
-    sent += [encode("COMMAND", 3, CMD_CODE=1, CMD_SEQ=7), encode("ESTOP", 0, ESTOP_REQUEST=1)]
-    for k, m in enumerate(sent):
-        m.timestamp = 1000.0 + k * 0.001
-    log = CanLog(tmp_path / f"x{suffix}")
-    for m in sent:
-        log.on_message_received(m)
-    log.stop()
-    back = list(read_log(tmp_path / f"x{suffix}"))
-    assert [frame_key(m) for m in back] == [frame_key(m) for m in sent]
-    # Some formats keep times relative to the first frame: the spacing is what replay uses.
-    rel = lambda ms: np.asarray([m.timestamp for m in ms]) - ms[0].timestamp  # noqa: E731
-    np.testing.assert_allclose(rel(back), rel(sent), rtol=0, atol=2e-6)

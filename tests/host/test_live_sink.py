@@ -12,6 +12,7 @@ import subprocess
 import time
 
 import numpy as np
+import pytest
 
 from armproto.bus import open_bus
 from armproto.dbc import answer_filters
@@ -20,6 +21,8 @@ from armhil.client import send_goal
 from armhil.trace import Tracer
 from armhil.trace_sinks import free_port, grpc_url, wait_listening
 from helpers.trace import read_rrd, rerun_bin, series
+
+pytestmark = pytest.mark.stack
 
 
 def test_live_trace_reaches_a_grpc_sink_while_the_run_goes_on(make_stack, tmp_path):

@@ -9,6 +9,8 @@ import pytest
 
 from armhil.metrics import step_metrics
 
+pytestmark = pytest.mark.unit
+
 
 def second_order(zeta, wn, t):
     """Unit step response of wn^2 / (s^2 + 2 zeta wn s + wn^2), underdamped."""

@@ -5,9 +5,12 @@ link transforms, the events and the blueprint."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from armproto.ticks import DT_S
 from helpers.trace import GAIN, blueprint_count, decoded, log_frames, read_rrd, series, verify
+
+pytestmark = pytest.mark.stack
 
 SERIES = {"measured": ("ENCODER_FEEDBACK", "ENC_Q"), "set_point": ("SETPOINT_TRACE", "SP_Q"),
           "torque": ("TORQUE_SETPOINT", "TQ_TAU")}

@@ -13,6 +13,8 @@ from armhil.trace import Tracer
 from armhil.trace_sinks import check_connect_url
 from helpers.trace import read_rrd, series
 
+pytestmark = pytest.mark.unit
+
 COLUMN_MESSAGES = ("ENCODER_FEEDBACK", "SETPOINT_TRACE", "TORQUE_SETPOINT", "PLANT_EE", "GOAL_STATUS",
                    "PARAM_ACK", "FW_STATUS", "CART_GOAL")
 

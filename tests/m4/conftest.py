@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import ctypes
 import os
-import random
 import shutil
 import signal
 import subprocess
@@ -84,10 +83,6 @@ def m4_image(m4_elf):
     yield start
     for img in made:
         img.stop()
-
-
-def _group() -> str:
-    return f"239.74.{random.randint(0, 255)}.{random.randint(1, 254)}"
 
 
 class Launched:

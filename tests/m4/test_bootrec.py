@@ -14,6 +14,8 @@ import pytest
 
 from helpers import built
 
+pytestmark = pytest.mark.unit
+
 OK, DEFERRED, SYNTAX, UNKNOWN, BAD_INDEX, OUT_OF_RANGE = range(6)
 
 OPTION_SETS = [

@@ -16,6 +16,8 @@ from armproto.dbc import codes, db, decode_fields, encode
 
 from helpers import ROOT, built
 
+pytestmark = pytest.mark.stack
+
 NODE = 1
 OPTION_SETS = [
     ["--lockstep"],

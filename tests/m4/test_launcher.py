@@ -10,9 +10,13 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from armhil import m4
 
 from helpers import ROOT
+
+pytestmark = pytest.mark.stack
 
 
 def _children(pid: int) -> list[int]:

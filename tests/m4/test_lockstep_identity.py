@@ -14,9 +14,12 @@ from __future__ import annotations
 import socket
 
 import can
+import pytest
 
 from armhil import m4
 from armproto.dbc import NODE_MASK, decode_fields
+
+pytestmark = pytest.mark.stack
 
 NODE = 1
 TICKS = 1000

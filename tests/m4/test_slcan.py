@@ -11,6 +11,8 @@ import random
 import can
 import pytest
 
+pytestmark = pytest.mark.unit
+
 FLAG_EXTENDED, FLAG_REMOTE, FLAG_FD, FLAG_ERROR = 0x01, 0x02, 0x04, 0x08
 L_FRAME, L_REPLY, L_REFUSED, L_PORT, L_BAD = range(5)
 MORE, LINE, TOO_LONG = range(3)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import random
-
 import pytest
 
 from armproto import ArmhilError, config
 from armproto import bus as armbus
+from helpers.bus import fresh_group
 from helpers.plant_fakes import netns_isolated
 
 
@@ -34,7 +33,7 @@ def bus_factory(bus_channel):
     really keeps parallel or back-to-back tests apart.
     """
     interface, channel = bus_channel
-    port = random.randint(20000, 60000)
+    port = fresh_group()[1]
     opened = []
 
     def open_():

@@ -9,19 +9,14 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 
-from helpers.plant_fakes import NODE, TAU, FakeFirmware
+from helpers.plant_fakes import NODE, TAU, FakeFirmware, stepped_directly
 from helpers.plant_model import fk
 from sim_bridge.loop import run_bridge
 from sim_bridge.plant import Plant
 
-
-def reference_run(robot_cfg, ticks, tau=TAU, home=None):
-    """The same torques stepped without CAN: what lockstep must reproduce exactly."""
-    with Plant(robot_cfg, home=home) as pl:
-        for _ in range(ticks):
-            pl.step(tau)
-        return pl.joint_positions()
+pytestmark = pytest.mark.stack
 
 
 def test_lockstep_one_tick_per_answer_wraps_and_sends_ee(robot_cfg, bus_factory):
@@ -36,7 +31,7 @@ def test_lockstep_one_tick_per_answer_wraps_and_sends_ee(robot_cfg, bus_factory)
     ticks = [t for t, _ in fw.encoders]
     assert ticks == [i % 128 for i in range(n + 1)]
     # Deterministic: the CAN run equals the same torques stepped directly.
-    np.testing.assert_array_equal(q_end, reference_run(robot_cfg, n))
+    np.testing.assert_array_equal(q_end, stepped_directly(robot_cfg, n))
     # The last encoder frame carries the final state, Q16-quantised.
     np.testing.assert_allclose(fw.encoders[-1][1], q_end, atol=2 ** -16)
     # PLANT_EE every 10 ticks, seq wrapping at 16, the tip of the encoder's pose.
@@ -64,7 +59,7 @@ def test_lockstep_ignores_wrong_tick_and_other_node(robot_cfg, bus_factory):
     assert stats.ticks == n
     assert stats.stale_torque == n            # one wrong-tick frame before each answer
     assert stats.torque_rx == 2 * n           # node 2's frames never reach the decoder
-    np.testing.assert_array_equal(q_end, reference_run(robot_cfg, n))
+    np.testing.assert_array_equal(q_end, stepped_directly(robot_cfg, n))
     assert fw.sent >= 3 * n
 
 
@@ -101,7 +96,7 @@ def test_lockstep_resends_after_timeout_and_ignores_late_duplicate(robot_cfg, bu
     ticks = [t for t, _ in fw.encoders]
     assert ticks.count(7) >= 2 and ticks.count(9) >= 2
     assert sorted(set(ticks)) == list(range(n + 1)) and ticks == sorted(ticks)
-    np.testing.assert_array_equal(q_end, reference_run(robot_cfg, n))
+    np.testing.assert_array_equal(q_end, stepped_directly(robot_cfg, n))
 
 
 def test_lockstep_waits_for_a_late_firmware(robot_cfg, bus_factory):

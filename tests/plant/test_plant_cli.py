@@ -14,6 +14,8 @@ import pytest
 from armproto import netguard
 from helpers.plant_fakes import FakeFirmware, netns_isolated
 
+pytestmark = pytest.mark.stack
+
 
 def plant_cmd(bus_factory, *extra):
     cmd = [sys.executable, "-m", "sim_bridge", "-i", bus_factory.interface, "-c", bus_factory.channel]

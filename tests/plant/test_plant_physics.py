@@ -12,6 +12,8 @@ from sim_bridge import PlantError
 from sim_bridge.plant import Plant
 from sim_bridge.urdf import ArmParams, urdf_text
 
+pytestmark = pytest.mark.unit
+
 
 def test_fk_matches_closed_form_for_random_q(plant):
     rng = np.random.default_rng(1)

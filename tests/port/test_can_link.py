@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import shutil
 import socket
 import subprocess
@@ -20,7 +19,11 @@ import time
 import can
 import pytest
 
-from helpers.link import FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE, LinkProbe
+from helpers.bus import fresh_group
+from helpers.link import (FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE, LinkProbe, flags_of,
+                          probe_open)
+
+pytestmark = pytest.mark.stack
 
 
 def links_up() -> list[str]:
@@ -44,7 +47,7 @@ def group_port(port_builds):
                         "is tested where there is no vcan0")
         pytest.fail(f"udp_multicast tests must run inside scripts/armhil-ns "
                     f"(non-loopback up: {', '.join(up)}); use `make test`")
-    return f"239.74.{random.randint(0, 255)}.{random.randint(1, 254)}", random.randint(20000, 40000)
+    return fresh_group()
 
 
 @pytest.fixture
@@ -62,11 +65,6 @@ def pybus(group_port):
     bus = can.Bus(interface="udp_multicast", channel=group, port=port, hop_limit=1, fd=True)
     yield bus
     bus.shutdown()
-
-
-def flags_of(msg: can.Message) -> int:
-    return ((FLAG_EXTENDED if msg.is_extended_id else 0) | (FLAG_REMOTE if msg.is_remote_frame else 0)
-            | (FLAG_FD if msg.is_fd else 0) | (FLAG_ERROR if msg.is_error_frame else 0))
 
 
 FRAMES = [
@@ -166,13 +164,11 @@ def kernel_drops(pid: int) -> int:
     return sum(int(f[-1]) for f in (line.split() for line in lines) if f[9] in inodes)
 
 
-@pytest.mark.parametrize("old", ["", "fw_filter,fw_mmsg"], ids=["kernel filter", "old paths"])
-def test_filter_delivers_only_matching_ids(group_port, pybus, monkeypatch, old):
+def test_filter_delivers_only_matching_ids(group_port, pybus):
     """SocketCAN's CAN_RAW_FILTER meaning, with the kernel BPF prefilter and
-    recvmmsg (and with both switched off, ARMHIL_OLD_PATHS): the firmware's
-    node filter (low 4 bits == 1) plus the broadcast e-stop (id 0)."""
+    recvmmsg: the firmware's node filter (low 4 bits == 1) plus the broadcast
+    e-stop (id 0)."""
     group, port = group_port
-    monkeypatch.setenv("ARMHIL_OLD_PATHS", old)
     probe = LinkProbe(f"udp_multicast:{group}:{port}")
     try:
         assert probe.opened == "open ok"
@@ -201,7 +197,7 @@ def test_filter_delivers_only_matching_ids(group_port, pybus, monkeypatch, old):
         assert got == kept[:3] + [-74] + kept[3:]
         # ...and the kernel, not the probe, threw away python-can's frames of
         # other ids (0x012, 0x010, 0x0A2, the FD 0x22): the socket's drop count
-        assert kernel_drops(probe.proc.pid) == (0 if old else 4)
+        assert kernel_drops(probe.proc.pid) == 4
         assert probe.cmd("filter") == "filter 0"     # no filter: everything again
         pybus.send(frames[1])
         assert probe.recv(1_000_000) == expect(frames[1])
@@ -209,10 +205,8 @@ def test_filter_delivers_only_matching_ids(group_port, pybus, monkeypatch, old):
         probe.close()
 
 
-@pytest.mark.parametrize("old", ["", "fw_mmsg"], ids=["sendmmsg", "one send each"])
-def test_send_many_sends_in_order_and_counts_what_it_cannot(group_port, pybus, monkeypatch, old):
+def test_send_many_sends_in_order_and_counts_what_it_cannot(group_port, pybus):
     group, port = group_port
-    monkeypatch.setenv("ARMHIL_OLD_PATHS", old)
     probe = LinkProbe(f"udp_multicast:{group}:{port}")
     try:
         # the third frame's id does not fit 11 bits: refused, the others still go
@@ -249,34 +243,7 @@ def test_send_refuses_frames_the_bus_cannot_carry(link):
     assert link.send(0x1, 0x40, b"") == -22
 
 
-# ------------------------------------------------------------ open errors
-
-def probe_open(spec: str, *extra: str) -> tuple[int, str]:
-    r = subprocess.run([str(PROBE), "link", spec, *extra], input="quit\n",
-                       capture_output=True, text=True, timeout=10)
-    return r.returncode, r.stdout.strip().splitlines()[0] if r.stdout.strip() else r.stderr
-
-
-@pytest.mark.parametrize("spec,needle", [
-    ("udp_multicast:ff15:7079:7468:6f6e:6465:6d6f:6d63:6173", "only IPv4"),
-    ("udp_multicast:[ff15::1]:43113", "only IPv4"),
-    ("udp_multicast:10.1.2.3", "not a multicast address"),
-    ("udp_multicast:127.0.0.1:43113", "not a multicast address"),
-    ("udp_multicast:239.1.2.3:0", "bad port"),
-    ("udp_multicast:239.1.2.3:70000", "bad port"),
-    ("udp_multicast:239.1.2.3:12ab", "bad port"),
-    ("udp_multicast:", "missing or bad group"),
-    ("udp_multicast:not.an.ip", "not an IPv4 address"),
-    ("socketcan:", "bad interface name"),
-    ("socketcan:averyveryverylongname0", "bad interface name"),
-    ("vcan0", "unknown CAN link"),
-    ("", "unknown CAN link"),
-])
-def test_bad_specs_fail_with_a_reason(port_builds, spec, needle):
-    rc, line = probe_open(spec)
-    assert rc == 3 and line.startswith("open error: ") and needle in line, line
-    assert "\n" not in line
-
+# ------------------------------------------------------------ socketcan
 
 def test_socketcan_without_the_interface_fails_cleanly(port_builds):
     name = "vcan0" if not has_link("vcan0") else "nosuchcan9"

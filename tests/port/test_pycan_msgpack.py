@@ -16,8 +16,10 @@ import msgpack
 import pytest
 from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 
-from helpers.link import (FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE_ASAN,
-                      FwCanFrame)
+from helpers.link import (FLAG_ERROR, FLAG_EXTENDED, FLAG_FD, FLAG_REMOTE, PROBE_ASAN, FwCanFrame,
+                          flags_of)
+
+pytestmark = pytest.mark.unit
 
 # fw_pycan_result_t (pycan_msgpack.h)
 OK, E_TRUNCATED, E_NOT_MAP, E_KEY, E_TYPE, E_MISSING, E_RANGE, E_FLAGS, E_TRAILING, \
@@ -45,11 +47,6 @@ def encode(codec, can_id: int, flags: int, data: bytes, length: int | None = Non
     out = ctypes.create_string_buffer(cap)
     rc = codec.fw_pycan_encode(ctypes.byref(f), timestamp, out, cap)
     return (rc, out.raw[:rc]) if rc > 0 else (rc, None)
-
-
-def flags_of(msg: can.Message) -> int:
-    return ((FLAG_EXTENDED if msg.is_extended_id else 0) | (FLAG_REMOTE if msg.is_remote_frame else 0)
-            | (FLAG_FD if msg.is_fd else 0) | (FLAG_ERROR if msg.is_error_frame else 0))
 
 
 def sample_messages() -> list[can.Message]:

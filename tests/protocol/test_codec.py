@@ -13,6 +13,8 @@ import pytest
 from armproto import codec
 from armproto import dbc as protocol
 
+pytestmark = pytest.mark.unit
+
 DB = protocol.db()
 COVERED = [m for m in DB.messages if codec.for_message(m.name) is not None]
 

@@ -11,7 +11,9 @@ import re
 import cantools
 import pytest
 
-from armhil import ROOT
+from helpers import ROOT
+
+pytestmark = pytest.mark.unit
 
 BUILD = ROOT / "build"
 
@@ -73,8 +75,8 @@ def test_c_and_cantools_agree(libfwcore, msg):
 
 
 def test_resolution_meets_the_spec():
-    """Issue 2: joint angle <= 2.5e-5 rad, torque <= 0.1 N*m over >= +-3000 N*m,
-    goal <= 0.1 mm."""
+    """The wire's resolution: joint angle <= 2.5e-5 rad, torque <= 0.1 N*m over
+    >= +-3000 N*m, goal <= 0.1 mm."""
     enc = DB.get_message_by_name("ENCODER_FEEDBACK")
     tq = DB.get_message_by_name("TORQUE_SETPOINT")
     goal = DB.get_message_by_name("CART_GOAL")

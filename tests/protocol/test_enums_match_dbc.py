@@ -8,7 +8,9 @@ import re
 import cantools
 import pytest
 
-from armhil import ROOT
+from helpers import ROOT
+
+pytestmark = pytest.mark.unit
 
 DB = cantools.database.load_file(str(ROOT / "dbc" / "arm.dbc"))
 HDR = ROOT / "firmware" / "core" / "include" / "fw"

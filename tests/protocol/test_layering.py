@@ -17,9 +17,10 @@ from pathlib import Path
 
 import pytest
 
+from helpers import ROOT
+
 pytestmark = pytest.mark.unit
 
-ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = {"armproto": ROOT / "protocol" / "armproto", "sim_bridge": ROOT / "sim_bridge",
             "armhil": ROOT / "host" / "armhil", "armrig": ROOT / "rig" / "armrig",
             "armtune": ROOT / "tuning" / "armtune", "armctl": ROOT / "cli" / "armctl"}

@@ -10,7 +10,9 @@ import sys
 import cantools
 import pytest
 
-from armhil import ROOT
+from helpers import ROOT
+
+pytestmark = pytest.mark.unit
 
 DBC = ROOT / "dbc" / "arm.dbc"
 DOC = ROOT / "dbc" / "PROTOCOL.md"

@@ -19,6 +19,8 @@ from armproto.dbc import NODE_BITS, NODE_MASK, db, names, signal
 from helpers import ROOT
 from helpers.ctrl import FW_COUNTERS, Ctrl, decoded, load_testhook
 
+pytestmark = pytest.mark.unit
+
 HDR = ROOT / "firmware" / "core" / "include" / "fw"
 
 

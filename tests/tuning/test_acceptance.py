@@ -3,9 +3,13 @@ the seed's same step, metric by metric, and the exit code a script reads."""
 
 from __future__ import annotations
 
+import pytest
+
 from armtune.cli import EXIT_IMPROVED, EXIT_KEPT_SEED, EXIT_SPEC_NOT_MET, exit_code
 from armtune.tuner import TIE, acceptance, judge, overshoot_allowance, verdict
 from armtune.score import parse_spec
+
+pytestmark = pytest.mark.unit
 
 SEED = {"status": "ok", "rise_s": 0.18, "overshoot_pct": 2.0, "settling_s": 0.62, "sse_mrad": 1.4}
 

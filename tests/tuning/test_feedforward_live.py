@@ -5,7 +5,11 @@ tail after the move disappears; a set-point step is left alone."""
 
 from __future__ import annotations
 
+import pytest
+
 from armtune import runner, trial
+
+pytestmark = pytest.mark.stack
 
 
 def test_feedforward_switched_over_can_tracks_the_move():

@@ -7,6 +7,8 @@ import pytest
 from armproto import ArmhilError
 from armtune.score import meets, parse_spec, spec_text, step_cost
 
+pytestmark = pytest.mark.unit
+
 
 def test_spec_parses_units():
     s = parse_spec("overshoot<=5%,settling<=500ms,sse<=0.5mrad,rise<=0.3s")

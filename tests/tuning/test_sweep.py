@@ -12,6 +12,8 @@ import csv
 import json
 import pytest
 
+pytestmark = pytest.mark.stack
+
 COLUMNS = (["payload", "encoder_noise", "status", "reason"]
            + [f"{m}_{j}" for j in range(3) for m in ("rise_s", "overshoot_pct", "settling_s", "sse_mrad")]
            + ["path_error_mm"])

@@ -12,6 +12,8 @@ import tomllib
 
 import pytest
 
+pytestmark = pytest.mark.stack
+
 LOOSE = "overshoot<=20%,settling<=1s,sse<=2mrad"
 ARGS = ["tune", "--joint", "2", "--start", "p=50,i=0,d=0", "--trials", "8", "--batch", "4",
         "--gc", "on", "--window", "1.5", "--spec", LOOSE, "--seed", "7", "--workers", "2"]

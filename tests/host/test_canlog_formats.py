@@ -1,0 +1,40 @@
+"""Every format python-can writes for us round-trips armhil's frames through
+armhil.canlog (CanLog, read_log): ids, data and the spacing of the
+timestamps (no bus)."""
+
+from __future__ import annotations
+
+import can
+import numpy as np
+import pytest
+
+from armproto.dbc import encode
+
+pytestmark = pytest.mark.unit
+
+
+def frame_key(m: can.Message):
+    return (m.arbitration_id, m.is_extended_id, bytes(m.data))
+
+
+FORMATS = [".blf", ".asc", ".log", ".csv", ".trc", ".mf4"]
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+def test_every_format_round_trips_armhil_frames(suffix, tmp_path):
+    from armhil.canlog import CanLog, read_log
+
+    sent = [encode("ENCODER_FEEDBACK", 1, ENC_TICK=k % 128, ENC_Q0=0.001 * k, ENC_Q1=-0.5,
+                   ENC_Q2=1.25) for k in range(300)]
+    sent += [encode("COMMAND", 3, CMD_CODE=1, CMD_SEQ=7), encode("ESTOP", 0, ESTOP_REQUEST=1)]
+    for k, m in enumerate(sent):
+        m.timestamp = 1000.0 + k * 0.001
+    log = CanLog(tmp_path / f"x{suffix}")
+    for m in sent:
+        log.on_message_received(m)
+    log.stop()
+    back = list(read_log(tmp_path / f"x{suffix}"))
+    assert [frame_key(m) for m in back] == [frame_key(m) for m in sent]
+    # Some formats keep times relative to the first frame: the spacing is what replay uses.
+    rel = lambda ms: np.asarray([m.timestamp for m in ms]) - ms[0].timestamp  # noqa: E731
+    np.testing.assert_allclose(rel(back), rel(sent), rtol=0, atol=2e-6)
