@@ -21,11 +21,12 @@ pytestmark = pytest.mark.stack
     ("trace", "--viewer", "none"), ("log", "out.txt"), ("log", "x.blf", "--duration", "-1"),
     ("replay", "missing.asc"), ("monitor", "--interval", "0"),
 ])
-def test_bad_argument_is_one_line_and_exit_2(args):
-    r = armctl(*args, env=dict(os.environ, DISPLAY=""))
+def test_bad_argument_is_one_line_and_exit_2(args, tmp_path):
+    r = armctl(*args, env=dict(os.environ, DISPLAY=""), cwd=tmp_path)
     assert r.returncode == 2, (args, r.stdout, r.stderr)
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "Traceback" not in r.stderr
+    assert not list(tmp_path.iterdir()), "a refused command left a file behind"
 
 
 def test_monitor_on_a_live_bus(make_stack):
