@@ -19,7 +19,13 @@ plant       the same PyBullet arm as armhil's (sim_bridge.plant.Plant) in
 Both talk as a coursework would: python-can's udp_multicast bus
 (can.Bus(...), its own send/recv and user-space filter) and cantools from
 dbc/arm.dbc per frame; none of armhil's fast paths (armproto.codec,
-armproto.pycan_wire, kernel filters). Isolation: both refuse to run unless
+armproto.pycan_wire, kernel filters). Written as fast as that stack allows
+(this is the figure armhil's ratios are taken against, so it must not
+flatter them): cantools encodes with strict=False (the values are clamped
+to the DBC's ranges first, as the range check would demand), the plant reads
+its joints as plain floats (Plant.joint_angles, one getJointStates call) and
+the controller's PID works on locals, no numpy per tick; the seed's numpy IK
+runs once per goal, before the loop. Isolation: both refuse to run unless
 loopback is the only interface up (armproto.netguard), like everything else.
 The plant prints "baseline: running" when the loop is closed, writes
 progress samples ([time.monotonic(), ticks], every ~0.25 s) to --stats-json
@@ -81,6 +87,7 @@ def controller(args) -> int:
     gains = config.gains("seed-unloaded")
     effort = config.robot()["limits"]["effort_nm"]
     kp, ki, kd, iclamp = gains["p"], gains["i"], gains["d"], gains["i_clamp"]
+    tq_id = tq.frame_id | node
     targets = goals_joint_space()
     hold_ticks = int(round(args.hold_s / DT_S))
     integral = [0.0, 0.0, 0.0]
@@ -96,21 +103,21 @@ def controller(args) -> int:
             s = enc.decode(msg.data, decode_choices=False)
             q = (s["ENC_Q0"], s["ENC_Q1"], s["ENC_Q2"])
             sp = targets[(steps // hold_ticks) % len(targets)]
-            e = [sp[j] - q[j] for j in range(3)]
             tau = []
             for j in range(3):
-                de = 0.0 if e_prev is None else (e[j] - e_prev[j]) / DT_S
+                e = sp[j] - q[j]
+                de = 0.0 if e_prev is None else (e - e_prev[j]) / DT_S
                 if iclamp[j] > 0:
-                    integral[j] = max(-iclamp[j], min(iclamp[j], integral[j] + ki[j] * e[j] * DT_S))
+                    integral[j] = max(-iclamp[j], min(iclamp[j], integral[j] + ki[j] * e * DT_S))
                 else:
                     integral[j] = 0.0
-                t = kp[j] * e[j] + integral[j] + kd[j] * de
+                t = kp[j] * e + integral[j] + kd[j] * de
                 tau.append(max(-effort[j], min(effort[j], t)))
-            e_prev = e
+            e_prev = [sp[j] - q[j] for j in range(3)]
             steps += 1
             data = tq.encode({"TQ_TICK": s["ENC_TICK"], "TQ_BRAKE": 0, "TQ_TAU0": tau[0],
-                              "TQ_TAU1": tau[1], "TQ_TAU2": tau[2]})
-            bus.send(can.Message(arbitration_id=tq.frame_id | node, data=data, is_extended_id=False))
+                              "TQ_TAU1": tau[1], "TQ_TAU2": tau[2]}, strict=False)
+            bus.send(can.Message(arbitration_id=tq_id, data=data, is_extended_id=False))
     finally:
         bus.shutdown()
     return 0
@@ -131,10 +138,13 @@ def plant(args) -> int:
     ticks, tick, progress, last_p = 0, 0, [], 0.0
     announced = False
 
+    enc_id = enc.frame_id | node
+
     def send_encoder():
-        q = [min(hi, max(lo, float(v))) for v in arm.joint_positions()]
-        data = enc.encode({"ENC_TICK": tick, "ENC_Q0": q[0], "ENC_Q1": q[1], "ENC_Q2": q[2]})
-        bus.send(can.Message(arbitration_id=enc.frame_id | node, data=data, is_extended_id=False))
+        q = [min(hi, max(lo, v)) for v in arm.joint_angles()]
+        data = enc.encode({"ENC_TICK": tick, "ENC_Q0": q[0], "ENC_Q1": q[1], "ENC_Q2": q[2]},
+                          strict=False)
+        bus.send(can.Message(arbitration_id=enc_id, data=data, is_extended_id=False))
 
     try:
         send_encoder()

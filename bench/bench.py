@@ -1,24 +1,34 @@
 """make bench: armhil's speed, one table, every figure measured in this one run
-(so ratios between them hold on a noisy machine). Writes build/bench.json.
+(so ratios between them hold on a noisy, shared machine). Writes
+build/bench.json whatever happens: a section that fails says why in its row
+and in the JSON ({"error": ...}), and the others still run.
 
-Sections (--only picks some; each figure is explained in README "Benchmarks"):
+Sections (--only picks some, --skip leaves some out; docs/benchmarks.md says
+what each figure means and how it is measured):
   kin       ik_ns: fixed-point IK + selection (build/bench_kin), the seed's numpy IK
   tick      firmware_tick_ns, goal_ns: one control step / one CART_GOAL (build/bench_tick)
-  rtt       rtt_us per transport: encoder sent -> torque received through the
-            firmware (build/rtt_probe against armfw --lockstep)
-  loop      baseline_ticks_per_s (bench/baseline.py), lockstep_ticks_per_s
-            (firmware + plant, nobody else listening), lockstep_traced_ticks_per_s
-            (the host tracing every frame to an .rrd with armhil.trace.Recorder),
-            their ratios; cpu_pct of each process; ROUNDS rounds, medians
-  realtime  60 s free-running at 1 kHz (SCHED_FIFO + a CPU each where
-            permitted), host tracing: ticks, missed deadlines and lateness
-            (jitter) of firmware and plant, cpu_pct; bus load measured
+  rtt       rtt_us: encoder sent -> torque received through armfw --lockstep
+            (build/rtt_probe), probe and firmware on one CPU and on two
+  loop      per round, interleaved: plant_only_ticks_per_s (the ceiling: the
+            plant stepped alone, no bus), baseline_ticks_per_s (the coursework's
+            loop in Python, bench/baseline.py), lockstep_ticks_per_s (firmware +
+            plant), lockstep_traced_ticks_per_s (+ the host tracing every frame);
+            ratios to the ceiling and to the baseline; cpu_pct; medians of ROUNDS
+  rig       the test rig's own ticks/s (a plain armrig.Rig.run, the plant in
+            this process): on the bus, and in process (bus="inproc") where built
+  realtime  free-running at 1 kHz (SCHED_FIFO + a CPU each where permitted),
+            host tracing: missed deadlines and jitter of firmware and plant
   busload   the DBC's worst-case bus load (computed)
   scale     ticks/s, CPU and frames/s with 1, 2 and 4 arms on one bus
+  sweep     trials per minute of armctl sweep's runners: 1 worker, the local
+            pool, Ray (local)
+  rss       host RSS growth per simulated hour of `armctl run` (lockstep, the
+            tracer and the event reporter), firmware and plant beside it
+  scenarios the scenario suite's wall time and per-scenario times (JUnit XML),
+            serial and with pytest-xdist -n 2
+  m4        the Cortex-M4 image's budget (armhil.m4.budget()) and its rig's ticks/s
 
 Runs inside scripts/armhil-ns (mk/bench.mk). A benchmark, never a test.
-ARMHIL_OLD_PATHS (armproto.hotpath) selects old paths; --ablation runs the
-loop section once per old path (make bench-ablation).
 """
 
 from __future__ import annotations
@@ -28,27 +38,38 @@ import json
 import os
 import platform
 import random
+import re
 import signal
 import statistics
 import subprocess
 import sys
 import time
+import traceback
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from armproto import ROOT, config, hotpath  # noqa: E402
+from armproto import ROOT, config  # noqa: E402
 from armproto.bus import link_spec, open_bus, socketcan_available  # noqa: E402
 from armproto.dbc import frames as frames_of  # noqa: E402
 
 BUILD = ROOT / "build"
 LOGS = BUILD / "bench-logs"
+PY = sys.executable
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 GOAL = (1.2, 0.5, 1.4)
-TARGETS = {"lockstep_traced_ticks_per_s": 10000, "traced_to_baseline": 2.0,
-           "lockstep_ticks_per_s": 15000, "missed_pct": 0.1, "jitter_p99_us": 200,
-           "host_cpu_pct_realtime": 25}
+#: Targets, all ratios within one run (docs/benchmarks.md): the ceiling is the
+#: plant stepped alone; the baseline the coursework's loop in Python.
+TARGETS = {"lockstep_to_ceiling": 0.5, "traced_to_ceiling": 0.4, "traced_to_baseline": 3.0,
+           "missed_pct": 0.1, "jitter_p99_us": 200, "host_cpu_pct_realtime": 25}
+ORDER = ["kin", "tick", "rtt", "loop", "rig", "realtime", "busload", "scale", "sweep", "rss",
+         "scenarios", "m4"]
+
+
+class BenchError(Exception):
+    """A section could not measure (its reason goes into its row)."""
 
 
 # ---- measuring helpers -----------------------------------------------------
@@ -60,6 +81,16 @@ def cpu_s(pid: int) -> float:
     except OSError:
         return float("nan")
     return (int(f[11]) + int(f[12])) / CLK_TCK
+
+
+def rss_kb(pid: int) -> int | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
 
 
 class CpuWindow:
@@ -81,7 +112,7 @@ def rate_in(progress: list, t0: float, t1: float) -> float:
     (the samples nearest inside the window)."""
     inside = [(t, n) for t, n in progress if t0 <= t <= t1]
     if len(inside) < 2:
-        raise RuntimeError(f"too few progress samples in the window ({len(inside)})")
+        raise BenchError(f"too few progress samples in the window ({len(inside)})")
     (ta, na), (tb, nb) = inside[0], inside[-1]
     return (nb - na) / (tb - ta)
 
@@ -92,7 +123,8 @@ def hist_stats(hist: dict, period_us: float) -> dict:
     h = sorted((int(k), int(v)) for k, v in hist.items())
     total = sum(v for _, v in h)
     if total == 0:
-        return {"ticks": 0}
+        return {"ticks": 0, "missed": 0, "missed_pct": 0.0, "jitter_p50_us": None,
+                "jitter_p99_us": None, "jitter_p999_us": None, "jitter_max_us": None}
 
     def pct(q):
         acc, want = 0, q * total
@@ -122,19 +154,69 @@ def socket_drops(bus) -> int | None:
     return None
 
 
-def read_json(path: Path, wait_s: float = 5.0) -> dict:
-    end = time.monotonic() + wait_s
-    while True:
+def stats_of(who: str, path: Path, child=None) -> dict:
+    """The --stats-json a child wrote at its exit. Call only once the child
+    has exited (it writes the file as it stops): a missing or unreadable
+    file is a BenchError that says how the child ended and what its log says."""
+    try:
+        text = path.read_text()
+    except OSError:
+        text = None
+    if text:
         try:
-            return json.loads(path.read_text())
-        except (OSError, ValueError):
-            if time.monotonic() > end:
-                raise
-            time.sleep(0.05)
+            return json.loads(text)
+        except ValueError as e:
+            why = f"{path} is not JSON ({e})"
+    else:
+        why = f"{path} is {'empty' if text == '' else 'missing'}"
+    if child is not None:
+        how = child.report() if hasattr(child, "report") else f"exit code {child.poll()}"
+        why += f"; {how}"
+    raise BenchError(f"the {who} did not write its figures: {why}")
+
+
+def stop_children(children, timeout_s: float = 30.0) -> None:
+    """SIGTERM to each, then wait for each to exit (they write --stats-json
+    as they stop); SIGKILL only for one that has not exited after timeout_s."""
+    procs = [getattr(c, "popen", c) for c in children if c is not None]
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def pinned(cpu: int | None):
+    """preexec_fn: run on `cpu` (as the stack places a lockstep pair)."""
+    def setup():
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})
+    return setup
 
 
 def say(*a):
     print(*a, flush=True)
+
+
+def med(xs):
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else None
+
+
+def ratio(a, b, nd=2):
+    return None if not a or not b else round(a / b, nd)
+
+
+def run_json(argv, timeout=600, **kw) -> dict:
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, **kw)
+    if r.returncode != 0:
+        raise BenchError(f"{Path(argv[0]).name} {' '.join(argv[1:3])}... exited {r.returncode}: "
+                         + (r.stderr.strip().splitlines() or ["(no output)"])[-1])
+    return json.loads(r.stdout.strip().splitlines()[-1])
 
 
 # ---- sections --------------------------------------------------------------
@@ -143,8 +225,7 @@ def sec_kin(args) -> dict:
     from bench_kin import SeedArm, time_numpy
     import numpy as np
 
-    c = json.loads(subprocess.run([str(BUILD / "bench_kin"), "300000"], check=True,
-                                  capture_output=True, text=True).stdout)
+    c = run_json([str(BUILD / "bench_kin"), "300000"])
     rng = np.random.default_rng(1)
     arm = SeedArm((1.0, 1.0, 1.0))
     ps = [arm.getFK(rng.uniform(-3, 3, 3)) for _ in range(2000)]
@@ -155,66 +236,63 @@ def sec_kin(args) -> dict:
 
 
 def sec_tick(args) -> dict:
-    t = json.loads(subprocess.run([str(BUILD / "bench_tick"), "200000"], check=True,
-                                  capture_output=True, text=True).stdout)
+    t = run_json([str(BUILD / "bench_tick"), "200000"])
     return {"firmware_tick_ns": t["step_ns"], "firmware_lockstep_frame_ns": t["lockstep_ns"],
             "goal_ns": t["goal_ns"]}
 
 
+def firmware_argv(can_spec: str, node: int = 1) -> list[str]:
+    from armhil.launch import Firmware
+
+    return Firmware.at().command(can_spec, node=node, lockstep=True, gains=config.gains("default"))
+
+
 def sec_rtt(args) -> dict:
     """Per transport and placement: the probe and the firmware on one CPU
-    (as armhil.stack places a lockstep pair) and on two."""
-    from armhil.stack import firmware_cmd
-
+    (as the stack places a lockstep pair) and on two."""
     out = {}
     transports = [("udp_multicast", config.bus()["udp_group"])]
     if socketcan_available(config.bus()["socketcan_channel"]):
         transports.append(("socketcan", config.bus()["socketcan_channel"]))
     else:
-        out["socketcan"] = "not available here (no vcan0; the VM's timings are not representative)"
+        out["socketcan"] = "not available here (no vcan0)"
     cpus = sorted(os.sched_getaffinity(0))
-    placements = {"one_cpu": ({cpus[-1]}, {cpus[-1]})}
+    placements = {"one_cpu": (cpus[-1], cpus[-1])}
     if len(cpus) >= 2:
-        placements["two_cpus"] = ({cpus[-1]}, {cpus[0]})
+        placements["two_cpus"] = (cpus[-1], cpus[0])
     LOGS.mkdir(parents=True, exist_ok=True)
     for iface, ch in transports:
-        for where, (fw_cpus, probe_cpus) in placements.items():
-            cmd = firmware_cmd(iface, ch, 1, True, config.gains("default"), config.robot(),
-                               config.rates()) + ["--quiet"]
-            fw = subprocess.Popen(cmd, stdout=subprocess.DEVNULL,
-                                  stderr=open(LOGS / "rtt-fw.log", "w"),
-                                  preexec_fn=lambda c=fw_cpus: os.sched_setaffinity(0, c))
+        for where, (fw_cpu, probe_cpu) in placements.items():
+            spec = link_spec(iface, ch)
+            fw = subprocess.Popen(firmware_argv(spec) + ["--quiet"], stdout=subprocess.DEVNULL,
+                                  stderr=open(LOGS / "rtt-fw.log", "w"), preexec_fn=pinned(fw_cpu))
             try:
                 time.sleep(0.3)
-                r = subprocess.run([str(BUILD / "rtt_probe"), "--can", link_spec(iface, ch),
-                                    "--count", str(args.rtt_count)], capture_output=True,
-                                   text=True, timeout=120,
-                                   preexec_fn=lambda c=probe_cpus: os.sched_setaffinity(0, c))
-                if r.returncode != 0:
-                    raise RuntimeError(f"rtt_probe on {iface}: {r.stderr.strip()}")
-                out[f"{iface} {where.replace('_', ' ')}"] = json.loads(r.stdout)
+                out[f"{iface} {where.replace('_', ' ')}"] = run_json(
+                    [str(BUILD / "rtt_probe"), "--can", spec, "--count", str(args.rtt_count)],
+                    timeout=120, preexec_fn=pinned(probe_cpu))
             finally:
-                fw.send_signal(signal.SIGTERM)
-                fw.wait(timeout=10)
+                stop_children([fw])
     return out
 
 
-def _affinity(procs: dict, how: str):
-    """--affinity: "stack" keeps armhil.stack's placement (lockstep: firmware
-    and plant on one CPU); "os" gives both every CPU (the scheduler's choice);
-    "split" puts them on different CPUs."""
-    cpus = sorted(os.sched_getaffinity(0))
-    if how == "stack" or len(cpus) < 2:
-        return
-    for name, p in procs.items():
-        os.sched_setaffinity(p.pid, set(cpus) if how == "os" else
-                             {cpus[-1] if name == "firmware" else cpus[0]})
+# -- the loop section: ceiling, baseline, lockstep, traced ---------------------
+
+def plant_only_run(args, tag: str) -> dict:
+    """The ceiling: the plant alone in a fresh interpreter, on the CPU the
+    stack gives a lockstep pair."""
+    from armhil.launch import lockstep_cpu
+
+    out = run_json([PY, str(HERE / "plant_only.py"), "--seconds", str(args.seconds)],
+                   timeout=120, preexec_fn=pinned(lockstep_cpu(1)))
+    return {"ticks_per_s": out["ticks_per_s"], "us_per_tick": out["us_per_tick"]}
 
 
 def lockstep_run(args, traced: bool, tag: str, node: int = 1) -> dict:
-    """One armhil lockstep stack; ticks/s and cpu over a window after warm-up."""
+    """One armhil lockstep stack (armhil.launch.Stack); ticks/s and cpu over a
+    window after warm-up, from the plant's own progress samples."""
     from armhil.client import goal_frame
-    from armhil.stack import Stack
+    from armhil.launch import Stack
 
     d = LOGS / tag
     d.mkdir(parents=True, exist_ok=True)
@@ -225,17 +303,16 @@ def lockstep_run(args, traced: bool, tag: str, node: int = 1) -> dict:
                   firmware_extra=["--stats-json", str(fj)])
     bus = open_bus(stack.interface, stack.channel)
     recorder = None
-    cpus_before = os.sched_getaffinity(0)
     drops0 = drops = None
+    t0 = t1 = None
     try:
         if traced:   # as `make run` does: the recording exists before the stack starts
             from armhil.trace import Recorder
 
             recorder = Recorder(d / "trace.rrd")
         stack.start(bus)
-        _affinity(stack.procs, args.affinity)
         bus.send(goal_frame(node, 1, GOAL))
-        pids = {n: p.pid for n, p in stack.procs.items()}
+        pids = {n: c.pid for n, c in stack.children.items()}
         frames = 0
         if traced:
             pids["host"] = os.getpid()
@@ -244,7 +321,6 @@ def lockstep_run(args, traced: bool, tag: str, node: int = 1) -> dict:
             bus = None
         cpu = CpuWindow(pids)
         t_warm = time.monotonic() + args.warmup
-        t0 = t1 = None
         while True:
             now = time.monotonic()
             if t0 is None and now >= t_warm:
@@ -256,7 +332,7 @@ def lockstep_run(args, traced: bool, tag: str, node: int = 1) -> dict:
                 cpu_pct = cpu.stop()
                 drops = socket_drops(bus) if bus is not None else None
                 break
-            if traced:   # what `make run` does (armhil.stack._monitor), minus the event lines
+            if traced:   # what `make run` does with every frame, minus the event lines
                 for dd in frames_of(bus, node, 0.05):
                     recorder.feed(*dd)
                     frames += t0 is not None
@@ -264,86 +340,180 @@ def lockstep_run(args, traced: bool, tag: str, node: int = 1) -> dict:
                 time.sleep(min(0.05, max(0.0, (t_warm if t0 is None else t0 + args.seconds) - now)))
         stack.check_alive()
     finally:
-        stack.stop()
+        stop_children(stack.children.values())
         if recorder is not None:
             recorder.close()
         if bus is not None:
             bus.shutdown()
-        os.sched_setaffinity(0, cpus_before)
-    ps = read_json(pj)
+    ps = stats_of("plant", pj, stack.children.get("plant"))
+    fw = stats_of("firmware", fj, stack.children.get("firmware"))
+    ticks = ps["ticks"]
     out = {"ticks_per_s": round(rate_in(ps["progress"], t0, t1)), "cpu_pct": cpu_pct,
-           "window_s": round(t1 - t0, 2)}
+           "window_s": round(t1 - t0, 2),
+           # CPU per tick of each process over the window (us): where a tick's time goes
+           "us_per_tick": {n: round(p / 100.0 / rate_in(ps["progress"], t0, t1) * 1e6, 1)
+                           for n, p in cpu_pct.items()},
+           "frames_per_tick": {"firmware": round(fw["frames_tx"] / max(1, fw["steps"]), 2),
+                               "plant": round((ps["encoder_sent"] + ps["ee_sent"] + ps["status_sent"])
+                                              / max(1, ticks), 2)}}
     if traced:
         out["host_frames_per_s"] = round(frames / (t1 - t0))
         out["host_drops"] = None if drops is None else drops - drops0
     return out
 
 
-def baseline_run(args, tag: str) -> dict:
+def baseline_run(args, tag: str, placement: str = "os") -> dict:
+    """bench/baseline.py: controller and plant as two Python processes,
+    placed by the scheduler ("os") or both on the CPU the stack gives a
+    lockstep pair ("pair")."""
+    from armhil.launch import lockstep_cpu
+
     d = LOGS / tag
     d.mkdir(parents=True, exist_ok=True)
     pj = d / "plant.json"
     pj.unlink(missing_ok=True)
     port = random.randint(20000, 40000)
-    py = [sys.executable, str(HERE / "baseline.py")]
+    cpu = lockstep_cpu(1) if placement == "pair" else None
+    py = [PY, str(HERE / "baseline.py")]
     plant = subprocess.Popen(py + ["plant", "--port", str(port), "--stats-json", str(pj)],
-                             stdout=subprocess.PIPE, stderr=open(d / "plant.log", "w"), text=True)
+                             stdout=subprocess.PIPE, stderr=open(d / "plant.log", "w"), text=True,
+                             preexec_fn=pinned(cpu))
     ctrl = subprocess.Popen(py + ["controller", "--port", str(port)], stdout=subprocess.DEVNULL,
-                            stderr=open(d / "controller.log", "w"))
+                            stderr=open(d / "controller.log", "w"), preexec_fn=pinned(cpu))
     try:
         line = plant.stdout.readline()
         if "running" not in line:
-            raise RuntimeError(f"baseline did not start: {line!r} (logs in {d})")
+            raise BenchError(f"baseline did not start: {line!r} (logs in {d})")
         time.sleep(args.warmup)
-        cpu = CpuWindow({"controller": ctrl.pid, "plant": plant.pid})
+        cpu_w = CpuWindow({"controller": ctrl.pid, "plant": plant.pid})
         t0 = time.monotonic()
-        cpu.start()
+        cpu_w.start()
         time.sleep(args.seconds)
         t1 = time.monotonic()
-        cpu_pct = cpu.stop()
+        cpu_pct = cpu_w.stop()
     finally:
-        for p in (plant, ctrl):
-            p.send_signal(signal.SIGTERM)
-        for p in (plant, ctrl):
-            p.wait(timeout=10)
-    ps = read_json(pj)
-    return {"ticks_per_s": round(rate_in(ps["progress"], t0, t1)), "cpu_pct": cpu_pct,
-            "window_s": round(t1 - t0, 2)}
+        stop_children([plant, ctrl])
+    ps = stats_of("baseline plant", pj, plant)
+    rate = rate_in(ps["progress"], t0, t1)
+    return {"ticks_per_s": round(rate), "cpu_pct": cpu_pct, "window_s": round(t1 - t0, 2),
+            "us_per_tick": {n: round(p / 100.0 / rate * 1e6, 1) for n, p in cpu_pct.items()}}
+
+
+def _attempt(fn, *a):
+    try:
+        return fn(*a)
+    except Exception as e:   # one failed run is reported in its place; the round goes on
+        return {"error": f"{type(e).__name__}: {e}"}
 
 
 def sec_loop(args) -> dict:
-    rounds = {"baseline": [], "lockstep": [], "traced": []}
+    kinds = {"plant_only": lambda r: plant_only_run(args, f"plant-only-{r}"),
+             "baseline": lambda r: baseline_run(args, f"baseline-{r}"),
+             "lockstep": lambda r: lockstep_run(args, False, f"lockstep-{r}"),
+             "traced": lambda r: lockstep_run(args, True, f"traced-{r}")}
+    rounds: dict[str, list] = {k: [] for k in kinds}
     for r in range(args.rounds):
-        for name in rounds:
+        for name, fn in kinds.items():
             say(f"  loop round {r + 1}/{args.rounds}: {name} ...")
-            res = (baseline_run(args, f"baseline-{r}") if name == "baseline"
-                   else lockstep_run(args, name == "traced", f"{name}-{r}"))
-            say(f"    {res['ticks_per_s']} ticks/s, cpu {res['cpu_pct']}"
-                + (f", host {res['host_frames_per_s']} frames/s, {res['host_drops']} dropped"
-                   if "host_drops" in res else ""))
+            res = _attempt(fn, r)
             rounds[name].append(res)
+            say("    " + (f"FAILED: {res['error']}" if "error" in res else
+                          f"{res['ticks_per_s']} ticks/s"
+                          + (f", cpu {res['cpu_pct']}" if "cpu_pct" in res else "")
+                          + (f", us/tick {res['us_per_tick']}" if "cpu_pct" in res else "")
+                          + (f", host {res['host_frames_per_s']} frames/s, {res['host_drops']} dropped"
+                             if "host_drops" in res else "")))
 
-    def med(name, key="ticks_per_s"):
-        return statistics.median(x[key] for x in rounds[name])
+    def ok(name):
+        return [x for x in rounds[name] if "error" not in x]
 
-    def med_cpu(name):
-        keys = rounds[name][0]["cpu_pct"].keys()
-        return {k: round(statistics.median(x["cpu_pct"][k] for x in rounds[name]), 1) for k in keys}
+    def m(name, key="ticks_per_s"):
+        v = med(x[key] for x in ok(name))
+        return None if v is None else round(v)
 
-    b, u, t = med("baseline"), med("lockstep"), med("traced")
-    return {"baseline_ticks_per_s": round(b), "lockstep_ticks_per_s": round(u),
-            "lockstep_traced_ticks_per_s": round(t),
-            "lockstep_to_baseline": round(u / b, 2), "traced_to_baseline": round(t / b, 2),
-            "cpu_pct": {"baseline": med_cpu("baseline"), "lockstep": med_cpu("lockstep"),
-                        "lockstep_traced": med_cpu("traced")},
-            "host_frames_per_s": round(med("traced", "host_frames_per_s")),
-            "rounds": rounds}
+    def med_dict(name, key):
+        xs = ok(name)
+        if not xs:
+            return None
+        return {k: round(med(x[key][k] for x in xs), 1) for k in xs[0][key]}
 
+    c, b, u, t = m("plant_only"), m("baseline"), m("lockstep"), m("traced")
+    per_round = []
+    for r in range(args.rounds):
+        row = {k: rounds[k][r].get("ticks_per_s") for k in kinds}
+        row["lockstep_to_ceiling"] = ratio(row["lockstep"], row["plant_only"])
+        row["traced_to_ceiling"] = ratio(row["traced"], row["plant_only"])
+        row["traced_to_baseline"] = ratio(row["traced"], row["baseline"])
+        per_round.append(row)
+    errors = {k: [x["error"] for x in v if "error" in x] for k, v in rounds.items()}
+    out = {"plant_only_ticks_per_s": c, "baseline_ticks_per_s": b, "lockstep_ticks_per_s": u,
+           "lockstep_traced_ticks_per_s": t,
+           "lockstep_to_ceiling": ratio(u, c), "traced_to_ceiling": ratio(t, c),
+           "baseline_to_ceiling": ratio(b, c),
+           "lockstep_to_baseline": ratio(u, b), "traced_to_baseline": ratio(t, b),
+           "plant_only_us_per_tick": None if not ok("plant_only") else
+           med(x["us_per_tick"] for x in ok("plant_only")),
+           "cpu_pct": {k: med_dict(k, "cpu_pct") for k in ("baseline", "lockstep", "traced")},
+           "us_per_tick": {k: med_dict(k, "us_per_tick") for k in ("baseline", "lockstep", "traced")},
+           "host_frames_per_s": m("traced", "host_frames_per_s"),
+           "host_drops": [x.get("host_drops") for x in ok("traced")],
+           "per_round": per_round, "rounds": rounds,
+           "errors": {k: v for k, v in errors.items() if v}}
+    if None in (c, b, u, t):
+        out["error"] = "; ".join(f"{k}: {v[0]}" for k, v in errors.items() if v) or "no result"
+    return out
+
+
+# -- the rig ---------------------------------------------------------------------
+
+def rig_rate(bus: str, ticks: int, firmware=None) -> dict:
+    from armrig import Rig
+
+    with Rig(firmware, bus=bus) as rig:
+        rig.enable()
+        rig.goal(*GOAL)
+        rig.run(ticks=200)
+        t0 = time.perf_counter()
+        rig.run(ticks=ticks)
+        dt = time.perf_counter() - t0
+        words = rig.bus_words
+    return {"ticks_per_s": round(ticks / dt), "ticks": ticks, "wall_s": round(dt, 3), "bus": words}
+
+
+def inproc_available() -> str | None:
+    """Why the rig's in-process firmware cannot run here, or None."""
+    try:
+        from armrig import inproc
+    except ImportError as e:
+        return f"armrig.inproc not importable ({e})"
+    return inproc.unavailable()
+
+
+def sec_rig(args) -> dict:
+    out: dict = {"bus": [], "inproc": []}
+    why = inproc_available()
+    for r in range(args.rig_rounds):
+        out["bus"].append(_attempt(rig_rate, "private", args.rig_ticks))
+        if why is None:
+            out["inproc"].append(_attempt(rig_rate, "inproc", args.rig_ticks))
+    for k in ("bus", "inproc"):
+        rates = [x["ticks_per_s"] for x in out[k] if "ticks_per_s" in x]
+        out[f"{k}_ticks_per_s"] = None if not rates else round(med(rates))
+    if why is not None:
+        out["inproc_unavailable"] = why
+    errs = [x["error"] for k in ("bus", "inproc") for x in out[k] if "error" in x]
+    if out["bus_ticks_per_s"] is None:
+        out["error"] = errs[0] if errs else "no result"
+    return out
+
+
+# -- real time -------------------------------------------------------------------
 
 def sec_realtime(args) -> dict:
     from armhil.busload import measure
     from armhil.client import goal_frame
-    from armhil.stack import Stack, read_goals
+    from armhil.geometry import read_goals
+    from armhil.launch import Stack
     from armhil.trace import Recorder
 
     d = LOGS / "realtime"
@@ -356,28 +526,26 @@ def sec_realtime(args) -> dict:
     bus = open_bus(stack.interface, stack.channel)
     recorder = Recorder(d / "trace.rrd")
     goals = read_goals(ROOT / "configs" / "demo_path.csv")
+    t0 = None
     try:
         stack.start(bus)
         sched = stack.scheduling()
         bus.send(goal_frame(stack.node, 200, goals[0]))
         load = measure(bus, args.busload_seconds)     # before the window: nobody traces meanwhile
-        pids = {n: p.pid for n, p in stack.procs.items()} | {"host": os.getpid()}
+        pids = {n: c.pid for n, c in stack.children.items()} | {"host": os.getpid()}
         cpu = CpuWindow(pids)
         t_mark = time.monotonic() + args.warmup
-        t0 = None
         next_goal, k = time.monotonic(), 1
         frames = 0
         while True:
             now = time.monotonic()
             if t0 is None and now >= t_mark:
-                for p in stack.procs.values():
-                    p.send_signal(signal.SIGUSR1)      # the window starts: counters from zero
+                for c in stack.children.values():
+                    c.popen.send_signal(signal.SIGUSR1)      # the window starts: counters from zero
                 t0 = now
                 cpu.start()
             if t0 is not None and now >= t0 + args.realtime_seconds:
                 cpu_pct = cpu.stop()
-                for p in stack.procs.values():         # the window ends: stats written now
-                    p.send_signal(signal.SIGTERM)
                 break
             if now >= next_goal:                       # keep the arm moving along the demo path
                 bus.send(goal_frame(stack.node, (k % 200) + 1, goals[k % len(goals)]))
@@ -387,13 +555,15 @@ def sec_realtime(args) -> dict:
                 recorder.feed(*dd)
                 frames += t0 is not None
         t1 = time.monotonic()
+        stack.check_alive()
     finally:
-        stack.stop()
-        if recorder is not None:
-            recorder.close()
+        # SIGTERM, then wait for each to exit: they write --stats-json as they stop
+        stop_children(stack.children.values())
+        recorder.close()
         bus.shutdown()
     period_us = 1e6 / float(config.rates()["control_hz"])
-    fw, pl = read_json(fj), read_json(pj)
+    fw = stats_of("firmware", fj, stack.children.get("firmware"))
+    pl = stats_of("plant", pj, stack.children.get("plant"))
     both = sorted([[round(t, 4), "fw", us] for t, us in fw["missed_at"]] +
                   [[round(t, 4), "plant", us] for t, us in pl["missed_at"]])
     return {"seconds": round(t1 - t0, 1), "rate_hz": config.rates()["control_hz"],
@@ -410,8 +580,7 @@ def sec_realtime(args) -> dict:
 def stall_episodes(missed: list, gap_s: float = 0.2) -> dict:
     """Missed ticks grouped into episodes (misses less than gap_s apart); an
     episode in which firmware and plant, on different CPUs, both missed is
-    the machine stopping them both (here: the VM's CPU quota, or another
-    job), not either loop being slow."""
+    the machine stopping them both, not either loop being slow."""
     eps: list[list] = []
     for ev in missed:
         if eps and ev[0] - eps[-1][-1][0] < gap_s:
@@ -435,7 +604,7 @@ def sec_busload(args) -> dict:
 def sec_scale(args) -> dict:
     from armhil.busload import computed_load
     from armhil.client import goal_frame
-    from armhil.stack import Stack
+    from armhil.launch import Stack
 
     rows = []
     for n in args.arms:
@@ -451,18 +620,18 @@ def sec_scale(args) -> dict:
                 s = Stack(lockstep=True, node=node, log_dir=dd,
                           plant_extra=["--stats-json", str(pj)],
                           firmware_extra=["--stats-json", str(fj)])
-                s.start(bus)
-                bus.send(goal_frame(node, 1, GOAL))
                 stacks.append(s)
                 files.append((pj, fj))
+                s.start(bus)
+                bus.send(goal_frame(node, 1, GOAL))
             bus.shutdown()
             bus = None
             time.sleep(args.warmup)
-            pids = {f"{name}{i + 1}": p.pid for i, s in enumerate(stacks)
-                    for name, p in s.procs.items()}
+            pids = {f"{name}{i + 1}": c.pid for i, s in enumerate(stacks)
+                    for name, c in s.children.items()}
             for s in stacks:
-                for p in s.procs.values():
-                    p.send_signal(signal.SIGUSR1)
+                for c in s.children.values():
+                    c.popen.send_signal(signal.SIGUSR1)
             cpu = CpuWindow(pids)
             t0 = time.monotonic()
             cpu.start()
@@ -470,18 +639,18 @@ def sec_scale(args) -> dict:
             t1 = time.monotonic()
             cpu_pct = cpu.stop()
         finally:
-            for s in stacks:
-                s.stop()
+            stop_children([c for s in stacks for c in s.children.values()])
             if bus is not None:
                 bus.shutdown()
-        rates, frames, span = [], 0.0, 0.0
-        for pj, fj in files:
-            ps, fw = read_json(pj), read_json(fj)
+        rates, frames = [], 0.0
+        for s, (pj, fj) in zip(stacks, files):
+            ps = stats_of("plant", pj, s.children.get("plant"))
+            fw = stats_of("firmware", fj, s.children.get("firmware"))
             rates.append(round(rate_in(ps["progress"], t0, t1)))
-            m = ps["mark"]
-            pl_frames = ((ps["encoder_sent"] - m["encoder_sent"]) + (ps["ee_sent"] - m["ee_sent"])
-                         + (ps["status_sent"] - m["status_sent"]))
-            frames += pl_frames / (ps["t_end"] - m["t"]) + fw["frames_tx"] / fw["wall_s"]
+            mk = ps["mark"]
+            pl_frames = ((ps["encoder_sent"] - mk["encoder_sent"]) + (ps["ee_sent"] - mk["ee_sent"])
+                         + (ps["status_sent"] - mk["status_sent"]))
+            frames += pl_frames / (ps["t_end"] - mk["t"]) + fw["frames_tx"] / fw["wall_s"]
         per_tick_bits = computed_load(nodes=n).bits_per_s / 1000.0 / n   # per arm per 1 ms tick
         total = sum(rates)
         rows.append({"arms": n, "ticks_per_s_per_arm": rates, "ticks_per_s_total": total,
@@ -493,32 +662,150 @@ def sec_scale(args) -> dict:
     return {"rows": rows}
 
 
+# -- sweeps, RSS, scenarios, M4 (each in child processes of its own) -----------
+
+def sec_sweep(args) -> dict:
+    out_json = LOGS / "sweep.json"
+    out_json.parent.mkdir(parents=True, exist_ok=True)
+    out_json.unlink(missing_ok=True)
+    r = subprocess.run([PY, str(HERE / "sweep_throughput.py"), "--trials", str(args.sweep_trials),
+                        "--json", str(out_json)] + (["--no-ray"] if args.no_ray else []),
+                       capture_output=True, text=True, timeout=900)
+    (LOGS / "sweep.log").write_text(r.stdout + r.stderr)
+    if not out_json.exists():
+        raise BenchError(f"sweep_throughput.py exited {r.returncode} without figures: "
+                         + (r.stderr.strip().splitlines() or ["(no output)"])[-1])
+    rows = json.loads(out_json.read_text())
+    return {"rows": rows, "trials_per_min": {x["runner"]: x.get("trials_per_min") for x in rows}}
+
+
+def sec_rss(args) -> dict:
+    out_json = LOGS / "rss.json"
+    out_json.parent.mkdir(parents=True, exist_ok=True)
+    out_json.unlink(missing_ok=True)
+    r = subprocess.run([PY, str(HERE / "host_rss.py"), "--seconds", str(args.rss_seconds),
+                        "--json", str(out_json), "--logs", str(LOGS / "rss")],
+                       capture_output=True, text=True, timeout=args.rss_seconds + 300)
+    (LOGS / "rss.log").write_text(r.stdout + r.stderr)
+    if not out_json.exists():
+        raise BenchError(f"host_rss.py exited {r.returncode} without figures: "
+                         + (r.stderr.strip().splitlines() or ["(no output)"])[-1])
+    return json.loads(out_json.read_text())
+
+
+def junit_times(path: Path) -> dict:
+    cases = {}
+    root = ET.parse(path).getroot()
+    for tc in root.iter("testcase"):
+        failed = any(ch.tag in ("failure", "error") for ch in tc)
+        cases[tc.get("name")] = {"s": round(float(tc.get("time", 0)), 2),
+                                 "passed": not failed and not any(ch.tag == "skipped" for ch in tc)}
+    return cases
+
+
+def sec_scenarios(args) -> dict:
+    files = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "scenarios").glob("*.toml"))
+    out: dict = {"files": len(files)}
+    for label, extra in (("serial", []), ("xdist_n2", ["-n", "2"])):
+        xml = LOGS / f"scenarios-{label}.xml"
+        xml.parent.mkdir(parents=True, exist_ok=True)
+        xml.unlink(missing_ok=True)
+        t0 = time.monotonic()
+        r = subprocess.run([str(ROOT / ".venv" / "bin" / "armctl"), "scenario", "run", *files,
+                            "--junit", str(xml), *extra], capture_output=True, text=True,
+                           timeout=900, cwd=ROOT)
+        wall = time.monotonic() - t0
+        (LOGS / f"scenarios-{label}.log").write_text(r.stdout + r.stderr)
+        if not xml.exists():
+            out[label] = {"error": f"armctl scenario run exited {r.returncode} without a JUnit XML: "
+                          + (r.stdout.strip().splitlines() or ["(no output)"])[-1]}
+            continue
+        cases = junit_times(xml)
+        out[label] = {"wall_s": round(wall, 1), "exit": r.returncode,
+                      "passed": sum(c["passed"] for c in cases.values()), "cases": len(cases),
+                      "sum_of_cases_s": round(sum(c["s"] for c in cases.values()), 1),
+                      "per_scenario_s": {k: v["s"] for k, v in sorted(cases.items())}}
+        say(f"  scenarios {label}: {out[label]['wall_s']} s wall, "
+            f"{out[label]['passed']}/{out[label]['cases']} passed")
+    s, x = out.get("serial", {}), out.get("xdist_n2", {})
+    if "wall_s" in s and "wall_s" in x:
+        out["xdist_speedup"] = round(s["wall_s"] / x["wall_s"], 2)
+    if "wall_s" not in s:
+        out["error"] = s.get("error", "no result")
+    return out
+
+
+def sec_m4(args) -> dict:
+    from armhil.m4 import IMAGE
+
+    if not IMAGE.exists():
+        raise BenchError(f"{IMAGE} is missing (make m4)")
+    out_json = LOGS / "m4-budget.json"
+    out_json.parent.mkdir(parents=True, exist_ok=True)
+    out_json.unlink(missing_ok=True)
+    t0 = time.monotonic()
+    r = subprocess.run([PY, "-m", "armhil.m4", "--budget-json", str(out_json)], capture_output=True,
+                       text=True, timeout=600)
+    if not out_json.exists():
+        raise BenchError(f"armhil.m4 --budget-json exited {r.returncode}: "
+                         + (r.stderr.strip().splitlines() or ["(no output)"])[-1])
+    b = json.loads(out_json.read_text())
+    out = {"budget": b, "budget_wall_s": round(time.monotonic() - t0, 1)}
+    rig = _attempt(rig_rate, "private", args.m4_rig_ticks, IMAGE)
+    out["rig"] = rig
+    out["rig_ticks_per_s"] = rig.get("ticks_per_s")
+    return out
+
+
 # ---- the table ---------------------------------------------------------------
 
 def table(res: dict) -> str:
     L = []
 
     def row(name, value, note=""):
-        L.append(f"  {name:<38} {value:>16}  {note}")
+        L.append(f"  {name:<38} {'-' if value is None else value:>16}  {note}")
 
-    def target(ok):
-        return "" if ok is None else ("[target met]" if ok else "[TARGET MISSED]")
+    def target(value, key, higher=True):
+        if value is None:
+            return ""
+        ok = value >= TARGETS[key] if higher else value <= TARGETS[key]
+        return f"[target >= {TARGETS[key]:g} {'met' if ok else 'MISSED'}]" if higher else \
+            f"[target <= {TARGETS[key]:g} {'met' if ok else 'MISSED'}]"
+
+    def failed(name):
+        r = res.get(name)
+        if isinstance(r, dict) and "error" in r:
+            row(f"{name}", "FAILED", r["error"][:300])
+            return True
+        return False
 
     lp = res.get("loop")
     if lp:
+        failed("loop")
+        row("plant_only_ticks_per_s", lp["plant_only_ticks_per_s"],
+            "ceiling: the plant stepped alone (step + state read), no bus")
         row("baseline_ticks_per_s", lp["baseline_ticks_per_s"],
-            "coursework loop: Python PID + numpy IK, python-can + cantools")
+            f"coursework loop in Python (python-can + cantools + numpy): x{lp['baseline_to_ceiling']} "
+            "ceiling")
         row("lockstep_ticks_per_s", lp["lockstep_ticks_per_s"],
-            f"x{lp['lockstep_to_baseline']} baseline  "
-            + target(lp["lockstep_ticks_per_s"] >= TARGETS["lockstep_ticks_per_s"]))
+            f"x{lp['lockstep_to_ceiling']} ceiling {target(lp['lockstep_to_ceiling'], 'lockstep_to_ceiling')}"
+            f"  x{lp['lockstep_to_baseline']} baseline")
         row("lockstep_traced_ticks_per_s", lp["lockstep_traced_ticks_per_s"],
-            f"x{lp['traced_to_baseline']} baseline  "
-            + target(lp["lockstep_traced_ticks_per_s"] >= TARGETS["lockstep_traced_ticks_per_s"]
-                     and lp["traced_to_baseline"] >= TARGETS["traced_to_baseline"]))
-        for k, v in lp["cpu_pct"].items():
-            row(f"cpu_pct {k}", ", ".join(f"{n} {p:g}" for n, p in v.items()))
+            f"x{lp['traced_to_ceiling']} ceiling {target(lp['traced_to_ceiling'], 'traced_to_ceiling')}"
+            f"  x{lp['traced_to_baseline']} baseline {target(lp['traced_to_baseline'], 'traced_to_baseline')}")
+        for k, v in (lp.get("us_per_tick") or {}).items():
+            if v:
+                row(f"cpu us/tick {k}", ", ".join(f"{n} {p:g}" for n, p in v.items()),
+                    f"(cpu % {', '.join(f'{n} {p:g}' for n, p in lp['cpu_pct'][k].items())})")
+        row("host drops (traced)", str(lp.get("host_drops")), "datagrams the kernel dropped for the tracer")
+    rg = res.get("rig")
+    if rg and not failed("rig"):
+        row("rig_ticks_per_s (bus)", rg.get("bus_ticks_per_s"), "armrig.Rig.run, plant in process, "
+            "firmware a process on a private bus")
+        row("rig_ticks_per_s (inproc)", rg.get("inproc_ticks_per_s"),
+            rg.get("inproc_unavailable", "armrig.Rig(bus='inproc'): the same frames, no socket"))
     rtt = res.get("rtt")
-    if rtt:
+    if rtt and not failed("rtt"):
         for k, v in rtt.items():
             if isinstance(v, dict):
                 row(f"rtt_us {k}", f"{v['p50_us']:g} / {v['p99_us']:g} / {v['max_us']:g}",
@@ -526,198 +813,221 @@ def table(res: dict) -> str:
             else:
                 row(f"rtt_us {k}", "-", v)
     tk = res.get("tick")
-    if tk:
+    if tk and not failed("tick"):
         row("firmware_tick_ns", tk["firmware_tick_ns"], "3 PIDs + trajectory + gravity, + frames")
         row("firmware_lockstep_frame_ns", tk["firmware_lockstep_frame_ns"], "encoder in, torque out")
         row("goal_ns", tk["goal_ns"], "CART_GOAL: IK + select + workspace + plan")
     kn = res.get("kin")
-    if kn:
+    if kn and not failed("kin"):
         row("ik_ns", kn["ik_ns"], f"fixed IK + select (numpy seed IK: {kn['numpy_seed_ik_ns']:g} ns)")
     rt = res.get("realtime")
-    if rt:
+    if rt and not failed("realtime"):
         for who in ("firmware", "plant"):
             r = rt[who]
-            ok = (r.get("missed_pct", 100) <= TARGETS["missed_pct"]
-                  and r.get("jitter_p99_us", 1e9) <= TARGETS["jitter_p99_us"])
             row(f"realtime {who}", f"{r['missed']}/{r['ticks']} missed",
                 f"{r['missed_pct']:g} %, jitter p99 {r['jitter_p99_us']} us, max "
-                f"{r['jitter_max_us']} us  " + target(ok))
+                f"{r['jitter_max_us']} us  " + target(r.get("missed_pct"), "missed_pct", False))
         st = rt["stalls"]
         row("realtime stalls", f"{st['both_processes']}/{st['episodes']} shared",
             f"episodes of missed ticks hitting firmware and plant at once ({st['misses_in_those']} "
             f"misses), longest {st['longest_ms']} ms")
         c = rt["cpu_pct"]
         row("cpu_pct realtime", ", ".join(f"{n} {p:g}" for n, p in c.items()),
-            target(c["host"] <= TARGETS["host_cpu_pct_realtime"]))
+            target(c.get("host"), "host_cpu_pct_realtime", False))
         row("realtime scheduling", "", "; ".join(f"{k}: {v}" for k, v in rt["scheduling"].items()))
         row("bus load measured (real time)", f"{rt['bus_load_measured_pct']:g} %",
             f"{rt['bus_frames_per_s']} frames/s, 1 Mbit/s classical CAN")
     bl = res.get("busload")
-    if bl:
+    if bl and not failed("busload"):
         row("bus load computed", f"{bl['computed_pct']:g} %",
             f"worst case (exact per id: {bl['computed_exact_pct']:g} %)")
-    sc = res.get("scale")
-    if sc:
+    sw = res.get("sweep")
+    if sw and not failed("sweep"):
+        for x in sw["rows"]:
+            row(f"trials/min {x['runner']}", x.get("trials_per_min"),
+                f"{x['trials']} trials ({x['ok']} ok) in {x['wall_s']} s; same results: "
+                f"{x['same_results']}" + (f"; {x['error']}" if x.get("error") else ""))
+    rs = res.get("rss")
+    if rs and not failed("rss"):
+        for who in ("host", "firmware", "plant"):
+            r = rs.get(who) or {}
+            row(f"rss growth {who}", f"{r.get('kb_per_sim_hour')} kB/h",
+                f"per simulated hour; {r.get('first_kb')} -> {r.get('last_kb')} kB over "
+                f"{rs.get('sim_s')} s simulated ({rs.get('wall_s')} s wall)")
+    sc = res.get("scenarios")
+    if sc and not failed("scenarios"):
+        for label in ("serial", "xdist_n2"):
+            s = sc.get(label) or {}
+            if "error" in s:
+                row(f"scenarios {label}", "FAILED", s["error"][:200])
+                continue
+            row(f"scenarios {label}", f"{s['wall_s']} s",
+                f"{s['passed']}/{s['cases']} passed, sum of per-test times {s['sum_of_cases_s']} s")
+        if sc.get("xdist_speedup"):
+            row("scenarios xdist -n 2 speed-up", f"x{sc['xdist_speedup']}", "serial wall / -n 2 wall")
+        per = (sc.get("serial") or {}).get("per_scenario_s") or {}
+        if per:
+            L.append("    per scenario (s): " + ", ".join(f"{k} {v:g}" for k, v in per.items()))
+    m4 = res.get("m4")
+    if m4 and not failed("m4"):
+        b = m4["budget"]
+        bb, tk4 = b["budget"], b["tick"]
+        row("m4 instructions/tick mean / worst", f"{tk4['mean_instructions']} / {tk4['worst_instructions']}",
+            f"{bb['tick_mean_pct']:g} % / {bb['tick_worst_pct']:g} % of a {bb['core_hz'] // 10**6} MHz "
+            f"{bb['rate_hz'] // 1000} kHz tick ({bb['instructions_per_tick']} per tick)")
+        row("m4 instructions per goal / line goal",
+            f"{b['goal']['worst_instructions']} / {b['line_goal']['worst_instructions']}",
+            f"{bb['goal_pct']:g} % / {bb['line_goal_pct']:g} % of a tick")
+        mem = b["memory"]
+        row("m4 flash / RAM bytes", f"{mem['flash_bytes']} / {mem['ram_bytes']}",
+            f"{100 * mem['flash_bytes'] / 1048576:.1f} % / {100 * mem['ram_bytes'] / 131072:.1f} % "
+            "of an STM32F405RG")
+        stk = b["stack"]
+        row("m4 deepest stack (painted)", f"{stk['painted_used_bytes']} / {stk['size_bytes']}",
+            f"bytes used / reserved; worst frame {stk['stack_usage_worst']['bytes']} B in "
+            f"{stk['stack_usage_worst']['function']}")
+        row("m4 rig_ticks_per_s", m4.get("rig_ticks_per_s"),
+            "armrig.Rig on the M4 image under QEMU" + (f" ({m4['rig']['error']})"
+                                                       if "error" in m4.get("rig", {}) else ""))
+        L.append(f"    caveat: {b['caveat']}")
+    scl = res.get("scale")
+    if scl and not failed("scale"):
         L.append("")
         L.append(f"  {'arms':>4}  {'ticks/s per arm':<24} {'total':>7} {'cpu % (all)':>11} "
                  f"{'frames/s':>9} {'Mbit/s equiv.':>13} {'bus % at 1 kHz':>14}")
-        for r in sc["rows"]:
+        for r in scl["rows"]:
             L.append(f"  {r['arms']:>4}  {' '.join(map(str, r['ticks_per_s_per_arm'])):<24} "
                      f"{r['ticks_per_s_total']:>7} {r['cpu_pct_total']:>11} {r['frames_per_s']:>9} "
                      f"{r['bus_mbit_s_equivalent']:>13} {r['bus_load_pct_at_1khz']:>14}")
+    for name in ORDER:
+        if name not in ("loop", "rig", "rtt", "tick", "kin", "realtime", "busload", "sweep", "rss",
+                        "scenarios", "m4", "scale") and isinstance(res.get(name), dict):
+            failed(name)
     return "\n".join(L)
+
+
+FLAT = ("plant_only_ticks_per_s", "baseline_ticks_per_s", "lockstep_ticks_per_s",
+        "lockstep_traced_ticks_per_s", "lockstep_to_ceiling", "traced_to_ceiling",
+        "baseline_to_ceiling", "lockstep_to_baseline", "traced_to_baseline")
+
+
+def flatten(res: dict) -> dict:
+    flat: dict = {}
+    lp = res.get("loop") or {}
+    for k in FLAT:
+        flat[k] = lp.get(k)
+    if isinstance(res.get("rig"), dict):
+        flat["rig_ticks_per_s"] = res["rig"].get("bus_ticks_per_s")
+        flat["rig_inproc_ticks_per_s"] = res["rig"].get("inproc_ticks_per_s")
+    if isinstance(res.get("rtt"), dict) and "error" not in res["rtt"]:
+        flat["rtt_us"] = {k: ({q[:-3]: v[q] for q in ("p50_us", "p99_us", "max_us")}
+                              if isinstance(v, dict) else v) for k, v in res["rtt"].items()}
+    if isinstance(res.get("tick"), dict):
+        flat["firmware_tick_ns"] = res["tick"].get("firmware_tick_ns")
+    if isinstance(res.get("kin"), dict):
+        flat["ik_ns"] = res["kin"].get("ik_ns")
+    rt = res.get("realtime")
+    if isinstance(rt, dict) and "error" not in rt:
+        flat["realtime"] = {w: {k: rt[w][k] for k in ("ticks", "missed", "missed_pct", "jitter_p99_us")}
+                            for w in ("firmware", "plant")}
+    if isinstance(res.get("sweep"), dict):
+        flat["trials_per_min"] = res["sweep"].get("trials_per_min")
+    rs = res.get("rss")
+    if isinstance(rs, dict) and "error" not in rs:
+        flat["rss_kb_per_sim_hour"] = {w: (rs.get(w) or {}).get("kb_per_sim_hour")
+                                       for w in ("host", "firmware", "plant")}
+    sc = res.get("scenarios")
+    if isinstance(sc, dict):
+        flat["scenarios_wall_s"] = {k: (sc.get(k) or {}).get("wall_s") for k in ("serial", "xdist_n2")}
+    m4 = res.get("m4")
+    if isinstance(m4, dict) and "budget" in m4:
+        flat["m4"] = {"tick_mean_pct": m4["budget"]["budget"]["tick_mean_pct"],
+                      "tick_worst_pct": m4["budget"]["budget"]["tick_worst_pct"],
+                      "rig_ticks_per_s": m4.get("rig_ticks_per_s")}
+    flat["failed_sections"] = {k: v["error"] for k, v in res.items()
+                               if isinstance(v, dict) and "error" in v}
+    return flat
+
+
+def machine() -> dict:
+    try:
+        load = os.getloadavg()
+    except OSError:
+        load = None
+    return {"cpus": os.cpu_count(), "affinity": len(os.sched_getaffinity(0)),
+            "processor": platform.processor() or platform.machine(),
+            "kernel": platform.release(), "python": platform.python_version(),
+            "loadavg": load}
+
+
+def write(args, res: dict) -> None:
+    out = {**flatten(res), "detail": res}
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(args.json).with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(out, indent=1, default=str) + "\n")
+    tmp.replace(args.json)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", help="comma-separated sections (default: all)")
-    ap.add_argument("--seconds", type=float, default=5.0, help="lockstep measuring window (s)")
+    ap.add_argument("--only", help=f"comma-separated sections (default: all of {','.join(ORDER)})")
+    ap.add_argument("--skip", default="", help="comma-separated sections to leave out")
+    ap.add_argument("--seconds", type=float, default=4.0, help="lockstep measuring window (s)")
     ap.add_argument("--warmup", type=float, default=1.0, help="wall seconds before a window")
     ap.add_argument("--rounds", type=int, default=3, help="rounds of the loop section (medians)")
-    ap.add_argument("--realtime-seconds", type=float, default=60.0)
+    ap.add_argument("--rig-ticks", type=int, default=5000)
+    ap.add_argument("--rig-rounds", type=int, default=2)
+    ap.add_argument("--realtime-seconds", type=float, default=30.0)
     ap.add_argument("--busload-seconds", type=float, default=3.0)
     ap.add_argument("--rtt-count", type=int, default=20000)
     ap.add_argument("--arms", default="1,2,4")
-    ap.add_argument("--affinity", choices=("stack", "os", "split"), default="stack",
-                    help="lockstep CPU placement: armhil.stack's (default), the scheduler's, "
-                    "or firmware and plant on different CPUs")
-    ap.add_argument("--ablation", action="store_true",
-                    help="the loop section once per old path of armproto.hotpath")
+    ap.add_argument("--sweep-trials", type=int, default=4)
+    ap.add_argument("--no-ray", action="store_true", help="sweep: leave Ray out")
+    ap.add_argument("--rss-seconds", type=float, default=60.0)
+    ap.add_argument("--m4-rig-ticks", type=int, default=2000)
     ap.add_argument("--json", default=str(BUILD / "bench.json"))
     args = ap.parse_args(argv)
     args.arms = [int(x) for x in args.arms.split(",")]
     if os.environ.get("ARMHIL_IN_VM"):
         say("bench: inside a TCG VM: timings are not representative; not measuring")
         return 2
-    if args.ablation:
-        return ablation(args)
-    order = ["kin", "tick", "rtt", "loop", "realtime", "busload", "scale"]
-    only = order if not args.only else args.only.split(",")
-    res = {"command": " ".join(sys.argv), "machine": {"cpus": os.cpu_count(),
-           "processor": platform.processor() or platform.machine(), "python": platform.python_version()},
-           "old_paths": os.environ.get(hotpath.ENV, "")}
+    only = ORDER if not args.only else [s.strip() for s in args.only.split(",") if s.strip()]
+    bad = [s for s in only + [s for s in args.skip.split(",") if s] if s not in ORDER]
+    if bad:
+        ap.error(f"unknown section(s) {', '.join(bad)} (have: {', '.join(ORDER)})")
+    skip = set(s for s in args.skip.split(",") if s)
+    stamp = time.strftime("%Y-%m-%d %H:%M:%S %Z")
+    res: dict = {"command": " ".join(sys.argv), "started": stamp, "machine": machine()}
     t_all = time.monotonic()
-    for name in order:
-        if name not in only:
-            continue
-        say(f"bench: {name} ...")
-        t = time.monotonic()
-        res[name] = globals()[f"sec_{name}"](args)
-        say(f"bench: {name} done in {time.monotonic() - t:.0f} s")
-    res["wall_s"] = round(time.monotonic() - t_all, 1)
-    flat = {}
-    if "loop" in res:
-        flat.update({k: res["loop"][k] for k in ("baseline_ticks_per_s", "lockstep_ticks_per_s",
-                     "lockstep_traced_ticks_per_s", "lockstep_to_baseline", "traced_to_baseline")})
-    if "rtt" in res:
-        flat["rtt_us"] = {k: ({q[:-3]: v[q] for q in ("p50_us", "p99_us", "max_us")}
-                              if isinstance(v, dict) else v) for k, v in res["rtt"].items()}
-    if "tick" in res:
-        flat["firmware_tick_ns"] = res["tick"]["firmware_tick_ns"]
-    if "kin" in res:
-        flat["ik_ns"] = res["kin"]["ik_ns"]
-    if "realtime" in res:
-        flat["realtime"] = {w: {k: res["realtime"][w][k] for k in ("ticks", "missed", "missed_pct",
-                                                                  "jitter_p99_us")}
-                            for w in ("firmware", "plant")}
-    cpu = {}
-    if "loop" in res:
-        cpu.update(res["loop"]["cpu_pct"])
-    if "realtime" in res:
-        cpu["realtime"] = res["realtime"]["cpu_pct"]
-    if cpu:
-        flat["cpu_pct"] = cpu
-    if "busload" in res or "realtime" in res:
-        flat["bus_load_pct"] = {"computed": res.get("busload", {}).get("computed_pct"),
-                                "measured": res.get("realtime", {}).get("bus_load_measured_pct")}
-    out = {**flat, "detail": res}
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
-    say("")
-    say(f"armhil bench ({res['machine']['cpus']} CPUs, {res['wall_s']:.0f} s, "
-        f"{'old paths: ' + res['old_paths'] if res['old_paths'] else 'all optimisations on'})")
-    say(table(res))
-    say(f"\n(written to {args.json})")
-    return 0
-
-
-def ablation(args) -> int:
-    """Each optimisation's before/after in one run: the lockstep loop (untraced
-    and traced) with one old path selected at a time, beside all on and all
-    off, interleaved over --rounds rounds (medians); then the real-time
-    optimisations the same way over --realtime-seconds (default here 20 s)."""
-    lock_names = [n for n in hotpath.NAMES if n not in ("plant_gc", "plant_rt_wait")]
-    variants = [("all on", "")] + [(f"old {n}", n) for n in lock_names] + [("all old", "all")]
-    runs: dict[str, list] = {label: [] for label, _ in variants}
-    saved = os.environ.get(hotpath.ENV)
-
-    def with_old(value, fn):
-        os.environ[hotpath.ENV] = value
-        try:
-            return fn()
-        finally:
-            if saved is None:
-                os.environ.pop(hotpath.ENV, None)
-            else:
-                os.environ[hotpath.ENV] = saved
-
-    for r in range(args.rounds):
-        for label, value in variants:
-            u = with_old(value, lambda: lockstep_run(args, False, "ablation-u"))
-            t = with_old(value, lambda: lockstep_run(args, True, "ablation-t"))
-            runs[label].append((u, t))
-            say(f"  round {r + 1} {label:<20} untraced {u['ticks_per_s']:>6}  traced "
-                f"{t['ticks_per_s']:>6} (host dropped {t['host_drops']})")
-    rows = []
-    for label, value in variants:
-        u = statistics.median(x[0]["ticks_per_s"] for x in runs[label])
-        t = statistics.median(x[1]["ticks_per_s"] for x in runs[label])
-        host = statistics.median(x[1]["cpu_pct"]["host"] / max(1, x[1]["host_frames_per_s"]) * 1e4
-                                 for x in runs[label])     # % of a core per 1000 frames/s... as us
-        rows.append({"variant": label, "old_paths": value, "lockstep_ticks_per_s": round(u),
-                     "lockstep_traced_ticks_per_s": round(t), "host_us_per_frame": round(host, 2),
-                     "runs": runs[label]})
-    scale_rows = []
-    n_arms = max(args.arms)
-    for label, value in [("all on", ""), ("old fw_filter", "fw_filter"),
-                         ("old plant_filter", "plant_filter"), ("old fw_mmsg", "fw_mmsg"),
-                         ("old both filters", "fw_filter,plant_filter")]:
-        sc = with_old(value, lambda: sec_scale(argparse.Namespace(**{**vars(args), "arms": [n_arms]})))
-        r0 = sc["rows"][0]
-        scale_rows.append({"variant": label, "old_paths": value, **r0})
-        say(f"  {n_arms} arms {label:<18} {r0['ticks_per_s_total']} ticks/s in all, "
-            f"cpu {r0['cpu_pct_total']} %")
-    rt_rows = []
-    rt_secs = args.realtime_seconds if args.realtime_seconds != 60.0 else 20.0
-    rt_args = argparse.Namespace(**{**vars(args), "realtime_seconds": rt_secs})
-    for label, value in [("all on", ""), ("old plant_rt_wait", "plant_rt_wait"),
-                         ("old plant_gc", "plant_gc")]:
-        rt = with_old(value, lambda: sec_realtime(rt_args))
-        rt_rows.append({"variant": label, "old_paths": value, "firmware": rt["firmware"],
-                        "plant": rt["plant"], "cpu_pct": rt["cpu_pct"]})
-        say(f"  realtime {label:<18} plant {rt['plant']['missed']}/{rt['plant']['ticks']} missed, "
-            f"p99 {rt['plant']['jitter_p99_us']} us, cpu {rt['cpu_pct']}")
-    path = Path(args.json).with_name("bench_ablation.json")
-    path.write_text(json.dumps({"lockstep": rows, "scale": scale_rows, "realtime": rt_rows},
-                               indent=1) + "\n")
-    base = rows[0]
-    say(f"\nablation, lockstep ticks/s (medians of {args.rounds}; 'old X' = only X reverted):")
-    say(f"  {'variant':<20} {'untraced':>9} {'traced':>9}   relative to all on   host us/frame")
-    for r in rows:
-        say(f"  {r['variant']:<20} {r['lockstep_ticks_per_s']:>9} {r['lockstep_traced_ticks_per_s']:>9}"
-            f"   {r['lockstep_ticks_per_s'] / base['lockstep_ticks_per_s']:5.2f}x "
-            f"{r['lockstep_traced_ticks_per_s'] / base['lockstep_traced_ticks_per_s']:5.2f}x"
-            f"         {r['host_us_per_frame']:6.2f}")
-    say(f"\nablation, {n_arms} arms on one bus, lockstep (one run each):")
-    for r in scale_rows:
-        say(f"  {r['variant']:<20} {r['ticks_per_s_total']:>7} ticks/s in all "
-            f"({' '.join(map(str, r['ticks_per_s_per_arm']))}), cpu {r['cpu_pct_total']} %")
-    say(f"\nablation, real time over {rt_secs:g} s at 1 kHz (host tracing):")
-    for r in rt_rows:
-        f, p_ = r["firmware"], r["plant"]
-        say(f"  {r['variant']:<20} plant missed {p_['missed_pct']:g} % p99 {p_['jitter_p99_us']} us; "
-            f"firmware missed {f['missed_pct']:g} % p99 {f['jitter_p99_us']} us; cpu {r['cpu_pct']}")
-    say(f"\n(written to {path})")
+    try:
+        for name in ORDER:
+            if name not in only or name in skip:
+                continue
+            say(f"bench: {name} ... (load average {os.getloadavg()[0]:.2f})")
+            t = time.monotonic()
+            try:
+                res[name] = globals()[f"sec_{name}"](args)
+            except KeyboardInterrupt:
+                res[name] = {"error": "interrupted"}
+                raise
+            except Exception as e:
+                res[name] = {"error": f"{type(e).__name__}: {e}",
+                             "traceback": traceback.format_exc(limit=6)}
+                say(f"bench: {name} FAILED: {res[name]['error']}")
+            if isinstance(res[name], dict):
+                res[name]["section_wall_s"] = round(time.monotonic() - t, 1)
+            say(f"bench: {name} done in {time.monotonic() - t:.0f} s")
+            write(args, {**res, "wall_s": round(time.monotonic() - t_all, 1)})   # after every section
+    finally:
+        res["wall_s"] = round(time.monotonic() - t_all, 1)
+        res["machine"]["loadavg_end"] = os.getloadavg()
+        write(args, res)
+        say("")
+        say(f"armhil bench ({res['machine']['cpus']} CPUs, started {stamp}, {res['wall_s']:.0f} s, "
+            f"load average {res['machine']['loadavg'][0]:.2f} -> {res['machine']['loadavg_end'][0]:.2f}; "
+            "absolute figures hold for this machine and hour only, ratios within the run)")
+        say(table(res))
+        say(f"\n(written to {args.json})")
     return 0
 
 

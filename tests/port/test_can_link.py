@@ -166,13 +166,12 @@ def kernel_drops(pid: int) -> int:
     return sum(int(f[-1]) for f in (line.split() for line in lines) if f[9] in inodes)
 
 
-@pytest.mark.parametrize("old", ["", "fw_filter,fw_mmsg"], ids=["kernel filter", "old paths"])
-def test_filter_delivers_only_matching_ids(group_port, pybus, monkeypatch, old):
+def test_filter_delivers_only_matching_ids(group_port, pybus):
     """SocketCAN's CAN_RAW_FILTER meaning, with the kernel BPF prefilter and
-    recvmmsg (and with both switched off, ARMHIL_OLD_PATHS): the firmware's
-    node filter (low 4 bits == 1) plus the broadcast e-stop (id 0)."""
+    recvmmsg: the firmware's node filter (low 4 bits == 1) plus the broadcast
+    e-stop (id 0). (The old paths' switch, ARMHIL_OLD_PATHS, is gone: an old
+    path is measured by building an old revision.)"""
     group, port = group_port
-    monkeypatch.setenv("ARMHIL_OLD_PATHS", old)
     probe = LinkProbe(f"udp_multicast:{group}:{port}")
     try:
         assert probe.opened == "open ok"
@@ -201,7 +200,7 @@ def test_filter_delivers_only_matching_ids(group_port, pybus, monkeypatch, old):
         assert got == kept[:3] + [-74] + kept[3:]
         # ...and the kernel, not the probe, threw away python-can's frames of
         # other ids (0x012, 0x010, 0x0A2, the FD 0x22): the socket's drop count
-        assert kernel_drops(probe.proc.pid) == (0 if old else 4)
+        assert kernel_drops(probe.proc.pid) == 4
         assert probe.cmd("filter") == "filter 0"     # no filter: everything again
         pybus.send(frames[1])
         assert probe.recv(1_000_000) == expect(frames[1])
@@ -209,10 +208,8 @@ def test_filter_delivers_only_matching_ids(group_port, pybus, monkeypatch, old):
         probe.close()
 
 
-@pytest.mark.parametrize("old", ["", "fw_mmsg"], ids=["sendmmsg", "one send each"])
-def test_send_many_sends_in_order_and_counts_what_it_cannot(group_port, pybus, monkeypatch, old):
+def test_send_many_sends_in_order_and_counts_what_it_cannot(group_port, pybus):
     group, port = group_port
-    monkeypatch.setenv("ARMHIL_OLD_PATHS", old)
     probe = LinkProbe(f"udp_multicast:{group}:{port}")
     try:
         # the third frame's id does not fit 11 bits: refused, the others still go

@@ -94,3 +94,23 @@ def test_armproto_decode_gives_cantools_answer(msg):
         assert protocol.decode(short, 3) is None          # wrong length
         ext = can.Message(arbitration_id=msg.frame_id | 3, data=data, is_extended_id=True)
         assert protocol.decode(ext, 3) is None
+
+
+@pytest.mark.parametrize("msg", COVERED, ids=lambda m: m.name)
+def test_positional_pack_and_unpack_equal_cantools(msg):
+    """pack(*values) / unpack(data), the plant's per-tick forms: the same bytes
+    and values as cantools, in signal order."""
+    fast = codec.for_message(msg.name)
+    names = [s.name for s in msg.signals]
+    for data in random_payloads(msg, 1000, msg.frame_id + 7):
+        want = msg.decode(data, decode_choices=False, scaling=True)
+        got = fast.unpack(data)
+        assert list(got) == [want[n] for n in names]
+        assert [type(v) for v in got] == [type(want[n]) for n in names]
+        assert fast.pack(*got) == msg.encode(want, scaling=True, strict=False)
+    for sig in msg.signals:
+        lo, hi = raw_range(sig)
+        values = [s.offset for s in msg.signals]
+        values[names.index(sig.name)] = (hi + 1) * sig.scale + sig.offset
+        with pytest.raises(OverflowError):
+            fast.pack(*values)
