@@ -39,10 +39,11 @@ class PlantCodec:
 
     def __init__(self, node: int) -> None:
         self.node = node
-        self._enc = _codec("ENCODER_FEEDBACK").encode
-        self._ee = _codec("PLANT_EE").encode
+        self._enc = _codec("ENCODER_FEEDBACK").pack
+        self._ee = _codec("PLANT_EE").pack
         self._st = _codec("PLANT_STATUS").encode
         self._tq_decode = _codec("TORQUE_SETPOINT").decode
+        self._tq_unpack = _codec("TORQUE_SETPOINT").unpack
         self.tq_len = protocol.db().get_message_by_name("TORQUE_SETPOINT").length
         self.modes = protocol.codes("PLANT_STATUS", "PL_MODE")
         self.enc_id = protocol.frame_id("ENCODER_FEEDBACK", node)
@@ -51,14 +52,16 @@ class PlantCodec:
         self.tq_id = protocol.frame_id("TORQUE_SETPOINT", node)
 
     def encoder(self, tick: int, q) -> tuple[int, bytes]:
-        return self.enc_id, self._enc({"ENC_TICK": tick, "ENC_Q0": clamp(q[0], Q_MIN_RAD, Q_MAX_RAD),
-                                       "ENC_Q1": clamp(q[1], Q_MIN_RAD, Q_MAX_RAD),
-                                       "ENC_Q2": clamp(q[2], Q_MIN_RAD, Q_MAX_RAD)})
+        lo, hi = Q_MIN_RAD, Q_MAX_RAD
+        q0, q1, q2 = q
+        # a float within range as it is (NaN fails the test and is clamped to 0)
+        return self.enc_id, self._enc(tick, q0 if lo <= q0 <= hi else clamp(q0, lo, hi),
+                                      q1 if lo <= q1 <= hi else clamp(q1, lo, hi),
+                                      q2 if lo <= q2 <= hi else clamp(q2, lo, hi))
 
     def ee(self, seq: int, xyz) -> tuple[int, bytes]:
-        return self.ee_id, self._ee({"EE_X": clamp(xyz[0], EE_MIN_M, EE_MAX_M),
-                                     "EE_Y": clamp(xyz[1], EE_MIN_M, EE_MAX_M),
-                                     "EE_Z": clamp(xyz[2], EE_MIN_M, EE_MAX_M), "EE_SEQ": seq})
+        return self.ee_id, self._ee(clamp(xyz[0], EE_MIN_M, EE_MAX_M), clamp(xyz[1], EE_MIN_M, EE_MAX_M),
+                                    clamp(xyz[2], EE_MIN_M, EE_MAX_M), seq)
 
     def status(self, mode: str, rtf: float, late: int, slips: int, age_max: int,
                resends: int) -> tuple[int, bytes]:
@@ -74,3 +77,11 @@ class PlantCodec:
         if fid != self.tq_id or odd or len(data) != self.tq_len:
             return None
         return self._tq_decode(data)
+
+    def torque_tuple(self, frame: tuple) -> tuple | None:
+        """torque() as (TQ_TICK, TQ_BRAKE, TQ_TAU0, TQ_TAU1, TQ_TAU2), the signal
+        order (the lockstep loop's form: no dict a tick)."""
+        fid, odd, data = frame
+        if fid != self.tq_id or odd or len(data) != self.tq_len:
+            return None
+        return self._tq_unpack(data)

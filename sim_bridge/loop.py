@@ -249,32 +249,35 @@ class PlantLoop:
         if self.on_tick is not None:
             self.on_tick(self.plant, self.stats)
 
-    def await_answer(self, wait_s: float, resend: bool = True) -> dict | None:
+    def await_answer(self, wait_s: float, resend: bool = True) -> tuple | None:
         """The TORQUE_SETPOINT answering ENCODER(self.tick), read from the port
-        (every frame goes to on_frame first). After wait_s of wall time
-        since the last encoder frame: ENCODER(tick) again and go on waiting
-        (resend); without resend, None after wait_s from now. None also once
-        stop is set."""
-        stats, codec, port, on_frame = self.stats, self.codec, self.port, self.on_frame
-        deadline = (self.last_tx if resend else time.monotonic()) + wait_s
-        while not self.stop.is_set():
-            remaining = deadline - time.monotonic()
+        (every frame goes to on_frame first), as its signals in DBC order:
+        (TQ_TICK, TQ_BRAKE, TQ_TAU0, TQ_TAU1, TQ_TAU2). After wait_s of wall
+        time since the last encoder frame: ENCODER(tick) again and go on
+        waiting (resend); without resend, None after wait_s from now. None
+        also once stop is set."""
+        stats, port, on_frame = self.stats, self.port, self.on_frame
+        torque, recv, stopped, monotonic = self.codec.torque_tuple, port.recv, self.stop.is_set, time.monotonic
+        tick = self.tick
+        deadline = (self.last_tx if resend else monotonic()) + wait_s
+        while not stopped():
+            remaining = deadline - monotonic()
             if remaining <= 0:
                 if not resend:
                     return None
                 self.send_encoder()
                 deadline = self.last_tx + wait_s
                 continue
-            frame = port.recv(min(remaining, 0.1))   # 0.1 s: stop stays responsive
+            frame = recv(remaining if remaining < 0.1 else 0.1)   # 0.1 s: stop stays responsive
             if frame is None:
                 continue
             if on_frame is not None and on_frame(frame) is False:
                 continue
-            sig = codec.torque(frame)
+            sig = torque(frame)
             if sig is None:
                 continue
             stats.torque_rx += 1
-            if sig["TQ_TICK"] != self.tick:
+            if sig[0] != tick:
                 stats.stale_torque += 1
                 continue
             return sig
@@ -311,16 +314,15 @@ class PlantLoop:
             elif sched is not None:
                 sched.restart(stats.ticks)      # the schedule starts with the first answer
             answered = True
-            tau, brake = _tau(sig)
             stats.torque_applied += 1
             self.age_max = stats.torque_age_max = 1   # each tick's own answer
-            self.step(tau, brake)
+            self.step([sig[2], sig[3], sig[4]], bool(sig[1]))
             if sched is not None:
                 if (ahead := sched.slot(stats.ticks) - time.monotonic()) > 0:
                     time.sleep(ahead)
                 sched.check(stats.ticks, time.monotonic())
             self.publish()
-            if self.maybe_restart():
+            if self.pf is not None and self.maybe_restart():
                 answered = False
                 self.send_encoder()
 

@@ -152,7 +152,7 @@ class Plant:
         self._hold = [0.0, 0.0, 0.0]   # hold-motor force per joint (0: free)
         self._stalled = self._stalled_applied = frozenset()
         self.braked = False
-        self.applied_torques = np.zeros(3)
+        self._applied = (0.0, 0.0, 0.0)
         self.ticks = 0
 
     @property
@@ -208,6 +208,17 @@ class Plant:
                                         force=0.0, physicsClientId=self._cid)
             self._hold[k] = want
 
+    @property
+    def applied_torques(self) -> np.ndarray:
+        """The drive torques of the last step after the clamp (N*m; zeros when
+        braked), as a new array (the step keeps plain floats: an array a tick
+        was a tenth of step()'s own time)."""
+        return np.array(self._applied)
+
+    def applied(self) -> tuple[float, float, float]:
+        """applied_torques as a tuple of floats, without an array (a per-tick reader's form)."""
+        return self._applied
+
     def step(self, torques: Sequence[float], brake: bool = False) -> None:
         """Apply `torques` (N*m, clamped to the effort limits) for one tick, or hold (brake)."""
         c = self._cid
@@ -217,10 +228,10 @@ class Plant:
             self._stalled_applied = self._stalled
         self.braked = brake
         if brake:
-            self.applied_torques = np.zeros(3)
+            self._applied = (0.0, 0.0, 0.0)
         else:
             forces = self._clamped(torques)
-            self.applied_torques = np.array(forces)
+            self._applied = tuple(forces)
             if self._stalled:
                 for j in self._stalled:
                     forces[j] = 0.0         # taken by the block, not by the link
@@ -235,6 +246,13 @@ class Plant:
         of step()'s time)."""
         if type(torques) not in (list, tuple) or len(torques) != 3:
             torques = np.asarray(torques, dtype=float).reshape(3).tolist()
+        e0, e1, e2 = self._effort_list
+        t0, t1, t2 = torques
+        # the common case in one comparison each: a finite float within its limit
+        # (NaN fails every comparison and goes to the careful path)
+        if (type(t0) is float and type(t1) is float and type(t2) is float
+                and -e0 <= t0 <= e0 and -e1 <= t1 <= e1 and -e2 <= t2 <= e2):
+            return [t0, t1, t2]
         out = []
         for t, e in zip(torques, self._effort_list):
             t = float(t)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import select
 import socket
+import struct
 
 import can
 from can.interfaces.udp_multicast import UdpMulticastBus
@@ -52,8 +53,22 @@ class BusPort:
         pass
 
 
+#: UdpPort.recv blocks in the kernel for at most this long per call
+#: (SO_RCVTIMEO): a caller that waits longer calls again (and sees its stop
+#: flag in between).
+BLOCK_S = 0.1
+_TIMEVAL = struct.Struct("@ll")
+
+
 class UdpPort:
-    """python-can's udp_multicast socket, spoken directly, filtered in the kernel."""
+    """python-can's udp_multicast socket, spoken directly, filtered in the kernel.
+
+    A receive that may wait BLOCK_S or more is one blocking recv() with a
+    kernel timeout (SO_RCVTIMEO = BLOCK_S) instead of a non-blocking recv that
+    fails, a select() and a second recv(): in lockstep the answer is usually
+    not there yet when the plant asks, and those two extra system calls (and
+    a BlockingIOError raised and caught) were most of its waiting's cost.
+    Shorter waits (real time: up to the tick's deadline) keep the select()."""
 
     def __init__(self, bus: UdpMulticastBus, keep: list[tuple[int, int]]) -> None:
         mc = bus._multicast
@@ -62,6 +77,14 @@ class UdpPort:
         self.max_buffer = mc.max_buffer
         self.undecodable = 0
         pycan_wire.attach_filter(self.sock, pycan_wire.id_filter_program(keep))
+        self._was_timeout = self.sock.gettimeout()
+        self.sock.settimeout(None)                     # blocking; the kernel times out
+        self._set_rcvtimeo(BLOCK_S)
+
+    def _set_rcvtimeo(self, seconds: float) -> None:
+        us = int(round(seconds * 1e6))
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
+                             _TIMEVAL.pack(us // 1000000, us % 1000000))
 
     def send(self, fid: int, data: bytes) -> None:
         try:
@@ -72,9 +95,12 @@ class UdpPort:
     def recv(self, timeout_s: float, _dontwait=socket.MSG_DONTWAIT) -> Frame | None:
         sock = self.sock
         try:
-            d = sock.recv(self.max_buffer, _dontwait)
+            if timeout_s >= BLOCK_S:
+                d = sock.recv(self.max_buffer)             # waits up to BLOCK_S in the kernel
+            else:
+                d = sock.recv(self.max_buffer, _dontwait)
         except BlockingIOError:
-            if timeout_s <= 0 or not select.select((sock,), (), (), timeout_s)[0]:
+            if timeout_s >= BLOCK_S or timeout_s <= 0 or not select.select((sock,), (), (), timeout_s)[0]:
                 return None
             try:
                 d = sock.recv(self.max_buffer, _dontwait)
@@ -93,6 +119,11 @@ class UdpPort:
 
     def close(self) -> None:
         pycan_wire.detach_filter(self.sock)
+        try:
+            self._set_rcvtimeo(0.0)
+            self.sock.settimeout(self._was_timeout)
+        except OSError:
+            pass
 
 
 def open_port(bus, keep: list[tuple[int, int]]) -> BusPort | UdpPort:

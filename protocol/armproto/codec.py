@@ -8,8 +8,12 @@ without multiplexing is one integer read as little-endian bytes, each signal
 a shift and a mask, so its decoder is generated here once, from the signals
 cantools loaded from dbc/arm.dbc (positions, widths, signedness, scale and
 offset are read from the library, never restated), as straight-line Python
-code. Encoding keeps cantools' own conversion (numeric_scaled_to_raw, with
-its rounding) and replaces only the bit packing.
+code. The encoder is generated the same way: per signal the arithmetic of
+cantools' numeric_scaled_to_raw for its conversion (the same operations in
+the same order, so the same rounding), the range check, a mask and a shift.
+`pack(*values)` / `unpack(data)` are the same codec with the values
+positional, in the DBC's signal order (the plant's per-tick frames: no dict
+built or read).
 
 Equivalence (tests/protocol/test_codec.py, on random and edge values of every
 message): decode(data) equals cantools' Message.decode(data,
@@ -41,25 +45,15 @@ class FrameCodec:
         self.length: int = message.length
         self.signal_names: tuple[str, ...] = tuple(s.name for s in message.signals)
         self.decode: Callable[[bytes], dict] = _make_decoder(message)
-        self._fields = [(s.name, s.conversion, s.start, s.length, s.is_signed)
-                        for s in message.signals]
-
-    def encode(self, values: dict) -> bytes:
-        """The payload of `values` (numbers in physical units; value-table
-        names are not taken here), as cantools encodes it with scaling=True,
-        strict=False. OverflowError for a raw value that does not fit its
-        signal."""
-        word = 0
-        for name, conversion, start, length, signed in self._fields:
-            raw = conversion.numeric_scaled_to_raw(values[name])
-            if signed:
-                if not -(1 << (length - 1)) <= raw < (1 << (length - 1)):
-                    raise OverflowError(f"Signed integer value {raw} out of range.")
-                raw &= (1 << length) - 1
-            elif not 0 <= raw < (1 << length):
-                raise OverflowError(f"Unsigned integer value {raw} out of range.")
-            word |= raw << start
-        return word.to_bytes(self.length, "little")
+        #: unpack(data) -> the values as a tuple, in signal order
+        self.unpack: Callable[[bytes], tuple] = _make_decoder(message, as_tuple=True)
+        #: pack(v0, v1, ...) -> payload, the values in signal order
+        self.pack: Callable[..., bytes] = _make_encoder(message)
+        #: encode(values) -> payload: `values` by signal name (numbers in
+        #: physical units; value-table names are not taken here), as cantools
+        #: encodes it with scaling=True, strict=False. OverflowError for a raw
+        #: value that does not fit its signal.
+        self.encode: Callable[[dict], bytes] = _make_encoder(message, from_dict=True)
 
 
 _PLAIN = ("IdentityConversion", "LinearIntegerConversion", "LinearConversion")
@@ -84,7 +78,7 @@ def _supported(message) -> bool:
     return True
 
 
-def _make_decoder(message) -> Callable[[bytes], dict]:
+def _make_decoder(message, as_tuple: bool = False) -> Callable[[bytes], dict]:
     """Straight-line code: one int.from_bytes, then per signal a shift, a
     mask, a sign extension and cantools' raw_to_scaled (raw * scale + offset;
     the raw value itself for an identity conversion)."""
@@ -99,14 +93,59 @@ def _make_decoder(message) -> Callable[[bytes], dict]:
             sign = 1 << (s.length - 1)
             lines.append(f"    v{k} = (v{k} ^ {sign:#x}) - {sign:#x}")
         conv = _numeric(s.conversion)
-        if type(conv).__name__ == "IdentityConversion":
-            items.append(f"{s.name!r}: v{k}")
-        else:
+        value = f"v{k}"
+        if type(conv).__name__ != "IdentityConversion":
             env[f"_s{k}"], env[f"_o{k}"] = conv.scale, conv.offset
-            items.append(f"{s.name!r}: v{k} * _s{k} + _o{k}")
-    lines.append("    return {" + ", ".join(items) + "}")
+            value = f"v{k} * _s{k} + _o{k}"
+        items.append(value if as_tuple else f"{s.name!r}: {value}")
+    lines.append("    return (" + ", ".join(items) + ",)" if as_tuple
+                 else "    return {" + ", ".join(items) + "}")
     exec(compile("\n".join(lines), f"<armproto.codec {message.name}>", "exec"), env)
     return env["decode"]
+
+
+def _make_encoder(message, from_dict: bool = False) -> Callable[..., bytes]:
+    """Straight-line code: per signal cantools' numeric_scaled_to_raw for its
+    conversion, written out (Identity: round(v); LinearInteger: the exact
+    divmod path; Linear: round((v - offset) / scale)), the range check with
+    cantools' OverflowError, then mask, shift and or; one int.to_bytes."""
+    env: dict = {"_round": round, "_divmod": divmod}
+    args = [f"v{k}" for k in range(len(message.signals))]
+    if from_dict:
+        lines = ["def encode(values):"]
+        lines += [f"    v{k} = values[{s.name!r}]" for k, s in enumerate(message.signals)]
+    else:
+        lines = [f"def pack({', '.join(args)}):"]
+    lines.append("    w = 0")
+    for k, s in enumerate(message.signals):
+        conv = _numeric(s.conversion)
+        kind = type(conv).__name__
+        if kind == "IdentityConversion":
+            lines.append(f"    r = _round(v{k})")
+        elif kind == "LinearIntegerConversion":
+            env[f"_s{k}"], env[f"_o{k}"] = conv.scale, conv.offset
+            lines += [f"    r = v{k} - _o{k}",
+                      f"    q, rem = _divmod(r, _s{k})",
+                      "    if rem == 0:",
+                      "        r = q",
+                      "    else:",
+                      f"        r /= _s{k}",
+                      "    r = _round(r)"]
+        else:
+            env[f"_s{k}"], env[f"_o{k}"] = conv.scale, conv.offset
+            lines.append(f"    r = _round((v{k} - _o{k}) / _s{k})")
+        if s.is_signed:
+            lo, hi = -(1 << (s.length - 1)), (1 << (s.length - 1))
+            lines += [f"    if not {lo} <= r < {hi}:",
+                      "        raise OverflowError(f'Signed integer value {r} out of range.')",
+                      f"    r &= {(1 << s.length) - 1:#x}"]
+        else:
+            lines += [f"    if not 0 <= r < {1 << s.length}:",
+                      "        raise OverflowError(f'Unsigned integer value {r} out of range.')"]
+        lines.append(f"    w |= r << {s.start}" if s.start else "    w |= r")
+    lines.append(f"    return w.to_bytes({message.length}, 'little')")
+    exec(compile("\n".join(lines), f"<armproto.codec {message.name} encode>", "exec"), env)
+    return env["encode" if from_dict else "pack"]
 
 
 @lru_cache(maxsize=None)

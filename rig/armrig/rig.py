@@ -346,8 +346,8 @@ class Rig:
             if self._loss_rng is not None and self._loss_rng.random() < self.frame_loss:
                 self.frames_lost += 1
                 return False
-            sig = self._loop.codec.torque(frame)
-            wire = None if sig is None else int(sig["TQ_TICK"])
+            sig = self._loop.codec.torque_tuple(frame)
+            wire = None if sig is None else sig[0]
             if wire != self._loop.tick or self._answered_tick == self.tick:
                 self.run_data.duplicates += 1                    # an answer to a resend
                 return False
@@ -362,8 +362,8 @@ class Rig:
         waited = 0.0
         while True:
             sig = self._loop.await_answer(chunk, resend=False)
-            if sig is not None:
-                self._held = ([sig["TQ_TAU0"], sig["TQ_TAU1"], sig["TQ_TAU2"]], bool(sig["TQ_BRAKE"]))
+            if sig is not None:            # (TQ_TICK, TQ_BRAKE, TQ_TAU0, TQ_TAU1, TQ_TAU2)
+                self._held = ([sig[2], sig[3], sig[4]], bool(sig[1]))
                 return
             self._child.check()
             waited += chunk
@@ -377,7 +377,7 @@ class Rig:
 
     def _truth(self) -> None:
         p = self._plant
-        self.run_data.truth_row(self.tick, p.joint_angles(), p.ee_position(), p.applied_torques)
+        self.run_data.truth_row(self.tick, p.joint_angles(), p.ee_position(), p.applied())
 
     def _step(self) -> None:
         tau, brake = self._held

@@ -35,7 +35,13 @@
  *   - datagrams are read by recvmmsg in batches into a ring, and after a
  *     batch that emptied the socket the next receive waits (ppoll) at once
  *     instead of trying a read that would fail;
- *   - fw_link_send_many() sends a control step's frames with one sendmmsg.
+ *   - fw_link_send_many() sends a control step's frames with one sendmmsg;
+ *   - a wait of UDPMC_BLOCK_US or more (lockstep waits 100 ms a call) is one
+ *     blocking recvmmsg(MSG_WAITFORONE) with a kernel timeout (SO_RCVTIMEO =
+ *     UDPMC_BLOCK_US) instead of a ppoll followed by a recvmmsg: one system
+ *     call per frame instead of two. Shorter waits (real time: to the next
+ *     tick) keep ppoll and its exact deadline. rx is a blocking socket for
+ *     that; every other read passes MSG_DONTWAIT.
  */
 #include "can_link.h"
 #include "netguard.h"
@@ -56,6 +62,8 @@
 #define UDPMC_RX_BUF 4096u
 /* Datagrams per recvmmsg / sendmmsg. */
 #define UDPMC_BATCH 16u
+/* A wait at least this long blocks in recvmmsg (SO_RCVTIMEO), see above. */
+#define UDPMC_BLOCK_US 100000
 
 typedef struct {
     int rx;
@@ -250,8 +258,12 @@ void *fw_link_udpmc_open(uint32_t group_be, uint16_t port, bool allow_real_netwo
     struct sockaddr_in dst = { .sin_family = AF_INET, .sin_port = htons(port), .sin_addr = group };
 
     /* rx */
-    u->rx = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    u->rx = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
     if (u->rx < 0) FAIL("udp_multicast: socket: %s", strerror(errno));
+    const struct timeval block = { .tv_sec = UDPMC_BLOCK_US / 1000000,
+                                   .tv_usec = UDPMC_BLOCK_US % 1000000 };
+    if (setsockopt(u->rx, SOL_SOCKET, SO_RCVTIMEO, &block, sizeof block) != 0)
+        FAIL("udp_multicast: SO_RCVTIMEO: %s", strerror(errno));
     if (set_int(u->rx, SOL_SOCKET, SO_REUSEADDR, 1) != 0 ||
         set_int(u->rx, SOL_SOCKET, SO_REUSEPORT, 1) != 0)
         FAIL("udp_multicast: SO_REUSEADDR/SO_REUSEPORT: %s", strerror(errno));
@@ -375,21 +387,28 @@ static bool is_own(const udpmc_t *u, const struct sockaddr_in *from)
 }
 
 /* Reads what the socket holds (up to UDPMC_BATCH) into the ring: the count,
- * 0 if nothing was waiting, or a negative errno. */
-static int fill_ring(udpmc_t *u)
+ * 0 if nothing was waiting, or a negative errno. With block, waits for the
+ * first datagram up to SO_RCVTIMEO (UDPMC_BLOCK_US), then takes what else is
+ * there without waiting (MSG_WAITFORONE); 0 after that timeout; -EINTR when a
+ * signal interrupts the wait. */
+static int fill_ring(udpmc_t *u, bool block)
 {
     for (unsigned k = 0; k < UDPMC_BATCH; k++) {
         u->msgs[k].msg_hdr.msg_namelen = sizeof u->from[k];   /* the kernel wrote the last one */
     }
     for (;;) {
-        int n = recvmmsg(u->rx, u->msgs, UDPMC_BATCH, MSG_DONTWAIT | MSG_TRUNC, NULL);
+        int n = recvmmsg(u->rx, u->msgs, UDPMC_BATCH,
+                         (block ? MSG_WAITFORONE : MSG_DONTWAIT) | MSG_TRUNC, NULL);
         if (n >= 0) {
             u->head = 0;
             u->count = (unsigned)n;
             u->drained = n < (int)UDPMC_BATCH;
             return n;
         }
-        if (errno == EINTR) continue;
+        if (errno == EINTR) {
+            if (block) { u->drained = true; return -EINTR; }   /* the caller sees its signal */
+            continue;
+        }
         u->drained = true;
         return errno == EAGAIN || errno == EWOULDBLOCK ? 0 : -errno;
     }
@@ -413,14 +432,21 @@ static int udpmc_recv(void *impl, fw_can_frame_t *frame, int64_t timeout_us)
             if (!wanted(u, frame)) continue;
             return 1;
         }
+        bool block = false;
         if (u->drained) {
-            /* The socket was empty after the last read: wait first (ppoll
-             * returns at once if something came meanwhile). */
-            int rc = fw_link_wait_readable(u->rx, deadline);
-            if (rc <= 0) return rc;
+            /* The socket was empty after the last read: wait first. A long
+             * wait blocks in recvmmsg itself (it returns at once if something
+             * came meanwhile); a short one waits in ppoll to its deadline. */
+            if (deadline < 0 || deadline - fw_link_now_us() >= UDPMC_BLOCK_US) {
+                block = true;
+            } else {
+                int rc = fw_link_wait_readable(u->rx, deadline);
+                if (rc <= 0) return rc;
+            }
         }
-        int n = fill_ring(u);
+        int n = fill_ring(u, block);
         if (n < 0) return n;
+        if (n == 0 && block && deadline >= 0 && fw_link_now_us() >= deadline) return 0;
     }
 }
 
