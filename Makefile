@@ -66,7 +66,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'
 	@touch $@
 
-firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so
+firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so $(BUILD)/libarmfw_inproc.so
 
 include mk/gen.mk mk/core.mk mk/port.mk mk/test.mk mk/checks.mk mk/fuzz.mk mk/bench.mk \
         mk/protocol.mk mk/vcan.mk mk/screenshot.mk mk/mutants.mk \

@@ -1,27 +1,28 @@
-# mk/bench.mk: benchmarks (numbers for notes and the README, never timed tests).
-#   make bench            one table, every figure measured in one run (<= 5 min):
-#                         bench/bench.py -> build/bench.json (see README "Benchmarks")
-#   make bench-ablation   each optimisation's before/after: the lockstep loop with
-#                         one old path at a time (ARMHIL_OLD_PATHS), side by side
-#   make bench-lockstep   only the lockstep loop section (baseline, untraced, traced)
+# mk/bench.mk: benchmarks (numbers for docs/benchmarks.md, never timed tests).
+#   make bench            one table, every figure measured in one run (~10 min):
+#                         bench/bench.py -> build/bench.json (docs/benchmarks.md);
+#                         a section that fails says why in its row, the rest runs
+#   make bench-lockstep   only the loop section (ceiling, baseline, lockstep, traced)
 #   make bench-steps      step-response metrics per joint and gain preset, on the plant
 #   make bench-kin        kinematics ns per call: fixed-point core vs double C (libm) vs numpy
 #   make bench-sweep      trials per minute: 1 worker, the local pool, Ray local
 #   make bench-ff         the feed-forward and the 30 kg settling tail
 #   make busload          (mk/protocol.mk) computed bus load
-# BENCH_ARGS passes options to bench/bench.py (e.g. --only loop --rounds 3).
+# BENCH_ARGS passes options to bench/bench.py (e.g. --only loop,rig --rounds 5).
+# An optimisation's before/after is measured by building the revision before
+# it (git worktree add ../old REV && make -C ../old) and running both in one
+# run, never by a switch in the hot loop (docs/benchmarks.md, "Cuts").
 BENCH_ARGS ?=
 BENCH_NS   := $(NS) run --pidfile $(BUILD)/bench-netns.pid --
 BENCH_BINS := $(BUILD)/bench_kin $(BUILD)/bench_tick $(BUILD)/rtt_probe
+# the M4 rows where the Cortex-M toolchain is installed (the section says so otherwise)
+BENCH_M4   := $(if $(shell command -v arm-none-eabi-gcc 2>/dev/null),m4)
 
-.PHONY: bench bench-ablation bench-steps bench-lockstep bench-bins bench-kin bench-sweep bench-ff
+.PHONY: bench bench-steps bench-lockstep bench-bins bench-kin bench-sweep bench-ff
 bench-bins: $(BENCH_BINS)
 
-bench: all $(BENCH_BINS)
+bench: all $(BENCH_BINS) $(BENCH_M4)
 	$(BENCH_NS) $(BIN)/python bench/bench.py $(BENCH_ARGS)
-
-bench-ablation: all $(BENCH_BINS)
-	$(BENCH_NS) $(BIN)/python bench/bench.py --ablation $(BENCH_ARGS)
 
 bench-lockstep: all $(BENCH_BINS)
 	$(BENCH_NS) $(BIN)/python bench/bench.py --only loop $(BENCH_ARGS)

@@ -18,3 +18,24 @@ $(BUILD)/port/armfw_options.o: $(GEN)/armfw_options.c
 
 $(BUILD)/armfw: $(PORT_OBJS) $(native_LIB)
 	$(CC) -Wl,--gc-sections -o $@ $(PORT_OBJS) $(native_LIB) -lm
+
+# build/libarmfw_inproc.so: armfw's lockstep loop without the link, for a
+# rig that hands frames over by function call (firmware/port/inproc/inproc.h,
+# armrig.inproc): the port's option table and parser and the native core,
+# all position-independent (the core's objects already are).
+INPROC_DIR   := firmware/port/inproc
+INPROC_FLAGS := -std=c11 -D_GNU_SOURCE $(CFLAGS) $(WARN) $(DEPFLAGS) -fPIC $(PORT_INC) -I$(INPROC_DIR)
+INPROC_OBJS  := $(BUILD)/inproc/inproc.o $(BUILD)/inproc/options.o $(BUILD)/inproc/armfw_options.o
+$(BUILD)/inproc/inproc.o: $(INPROC_DIR)/inproc.c
+	@mkdir -p $(@D)
+	$(CC) $(INPROC_FLAGS) -c $< -o $@
+$(BUILD)/inproc/options.o: $(PORT_DIR)/options.c
+	@mkdir -p $(@D)
+	$(CC) $(INPROC_FLAGS) -c $< -o $@
+$(BUILD)/inproc/armfw_options.o: $(GEN)/armfw_options.c
+	@mkdir -p $(@D)
+	$(CC) $(INPROC_FLAGS) -c $< -o $@
+-include $(wildcard $(BUILD)/inproc/*.d)
+
+$(BUILD)/libarmfw_inproc.so: $(INPROC_OBJS) $(native_LIB)
+	$(CC) -shared -Wl,--gc-sections -o $@ $(INPROC_OBJS) $(native_LIB) -lm

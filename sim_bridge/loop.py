@@ -200,10 +200,12 @@ class PlantLoop:
             self.stats.send_errors += 1
             return False
 
-    def send_encoder(self) -> None:
-        """ENCODER_FEEDBACK of the state now (unless a fault holds it back)."""
+    def send_encoder(self, q=None) -> None:
+        """ENCODER_FEEDBACK of the state now (unless a fault holds it back);
+        q: the plant's joint angles now, if the caller has just read them."""
         self.last_tx = time.monotonic()
-        q = self.plant.joint_angles()
+        if q is None:
+            q = self.plant.joint_angles()
         if self.pf is not None:
             q = self.pf.encoder_q(self.run_t, q)
             if q is None:
@@ -223,12 +225,13 @@ class PlantLoop:
         self.stats.brake_ticks += brake
         self.tick = (self.tick + 1) % TICK_MOD
 
-    def publish(self, encoder: bool = True) -> None:
+    def publish(self, encoder: bool = True, q=None) -> None:
         """The frames of the state just stepped to: ENCODER (unless encoder is
         False: a frame the firmware never gets), and PLANT_EE / PLANT_STATUS
-        on their dividers; then on_tick."""
+        on their dividers; then on_tick. q: the joint angles, if the caller
+        has just read them (a rig's truth row)."""
         if encoder:
-            self.send_encoder()
+            self.send_encoder(q)
         n = self.stats.ticks
         if n % self.ee_divider == 0:
             if self._send(self.codec.ee(self.ee_seq, self.plant.ee_position())):

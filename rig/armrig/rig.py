@@ -171,7 +171,10 @@ class Rig:
     node           node id (1)
     bus            "private" (default): udp_multicast on a group of its own in a
                    private network namespace; "auto": vcan0 where it exists
-                   (SocketCAN: the real kernel path), else private
+                   (SocketCAN: the real kernel path), else private; "inproc":
+                   the firmware's core in this process, the same frames handed
+                   over by function call (armrig.inproc: no socket, no
+                   namespace; a Linux build with libarmfw_inproc.so beside it)
     log_dir        keep the firmware's log there (default: a temporary folder,
                    removed at close unless the firmware failed)
     bus_address    (group, port) for the private bus instead of a fresh one (two
@@ -193,8 +196,8 @@ class Rig:
             raise RigError(f"encoder noise must be 0..0.05 rad, got {encoder_noise_rad}")
         if not (math.isfinite(frame_loss) and 0.0 <= frame_loss < 1.0):
             raise RigError(f"frame loss must be a probability 0 <= p < 1, got {frame_loss}")
-        if bus not in ("private", "auto"):
-            raise RigError(f"bus must be 'private' or 'auto', got {bus!r}")
+        if bus not in ("private", "auto", "inproc"):
+            raise RigError(f"bus must be 'private', 'auto' or 'inproc', got {bus!r}")
         self.bus = bus
         self.bus_address = bus_address
         self.bus_words = ""
@@ -235,6 +238,9 @@ class Rig:
         self._drop_encoder = 0
         self._sent_this_tick = 0
         self._decoders = {m.frame_id | node: m for m in db().messages}
+        #: the firmware frames _observe reads (the rest of a block is only recorded)
+        self._observed_ids = frozenset(db().get_message_by_name(n).frame_id | node for n in (
+            "FW_STATUS", "COMMAND_ACK", "PARAM_ACK", "GOAL_STATUS", "FW_COUNTERS"))
 
     # -- life ---------------------------------------------------------------------------------
     def start(self) -> "Rig":
@@ -251,13 +257,28 @@ class Rig:
         payload = self.payload_kg
         model = payload if self.model_payload_kg is None else self.model_payload_kg
         try:
-            link = self._open_bus()
-            self._plant = Plant(self.robot, payload_kg=payload)
-            self._child = Child.start("firmware", self.firmware.command(
-                link, node=self.node, lockstep=True,
-                gains=self.gains, robot=self.robot, rates=self.rates, payload=model,
-                extra=self.firmware_args), self.log_dir / "firmware.log", ready=True)
-            port_ = _RecordingPort(open_port(self._bus, firmware_ids(None)), self)
+            if self.bus == "inproc":
+                from .inproc import InprocChild, InprocFirmware, InprocPort, unavailable
+
+                why = unavailable(self.firmware)
+                if why is not None:
+                    raise RigError(f"bus='inproc': {why}")
+                self._plant = Plant(self.robot, payload_kg=payload)
+                fw = InprocFirmware(self.firmware.command(
+                    armbus.link_spec("udp_multicast", "239.0.0.1", 1), node=self.node,
+                    lockstep=True, gains=self.gains, robot=self.robot, rates=self.rates,
+                    payload=model, extra=self.firmware_args), self.log_dir / "firmware.log")
+                self._child = InprocChild(fw)
+                self.bus_words = "in process (armrig.inproc: no socket)"
+                port_ = _RecordingPort(InprocPort(fw), self)
+            else:
+                link = self._open_bus()
+                self._plant = Plant(self.robot, payload_kg=payload)
+                self._child = Child.start("firmware", self.firmware.command(
+                    link, node=self.node, lockstep=True,
+                    gains=self.gains, robot=self.robot, rates=self.rates, payload=model,
+                    extra=self.firmware_args), self.log_dir / "firmware.log", ready=True)
+                port_ = _RecordingPort(open_port(self._bus, firmware_ids(None)), self)
             self.run_data.on_block = self._observe
             spec = FaultSpec(encoder_noise=self.encoder_noise_rad, seed=self.seed)
             self._loop = PlantLoop(port_, self._plant, node=self.node,
@@ -300,6 +321,8 @@ class Rig:
         if self._loop is not None:
             self._loop.port.close()
         stop([self._child])
+        if getattr(self._child, "fw", None) is not None:      # in process
+            self._child.fw.close()
         if self._bus is not None:
             self._bus.shutdown()
         if self._plant is not None:
@@ -375,21 +398,23 @@ class Rig:
                 self.resends += 1
                 self._loop.send_encoder()       # the answer was lost: ask again
 
-    def _truth(self) -> None:
+    def _truth(self) -> tuple:
         p = self._plant
-        self.run_data.truth_row(self.tick, p.joint_angles(), p.ee_position(), p.applied())
+        q = p.joint_angles()
+        self.run_data.truth_row(self.tick, q, p.ee_position(), p.applied())
+        return q
 
     def _step(self) -> None:
         tau, brake = self._held
         self._loop.step(tau, brake)
         self.tick += 1
         self._sent_this_tick = 0
-        self._truth()
+        q = self._truth()
         dropped = self._drop_encoder > 0
         if dropped:
             self._drop_encoder -= 1
             self.events.append(Event(self.tick, "encoder_dropped"))
-        self._loop.publish(encoder=not dropped)
+        self._loop.publish(encoder=not dropped, q=q)
         if not dropped:
             self._await()
         for hook in list(self.hooks):
@@ -424,7 +449,10 @@ class Rig:
     # -- what the firmware said ---------------------------------------------------------------
     def _observe(self, tick: int, frames) -> None:
         """A complete block of the firmware's frames (see the module's doc)."""
+        observed = self._observed_ids
         for fid, data in frames:
+            if fid not in observed:        # the streams (torque, set-point trace): nothing to note
+                continue
             d = decode_fields(fid, data, self.node)
             if d is None:
                 continue

@@ -53,7 +53,11 @@ def run_trial(spec: dict, *, allow_shared_namespace: bool = False) -> dict:
         robot["geometry"]["links_m"] = list(spec["links_m"])
     check_spec(spec)
     t_wall = time.monotonic()
+    # the firmware in this process where it is built (armrig.inproc): the same
+    # frames byte for byte as on the private bus, without a socket per frame
+    from armrig import inproc
     rig = Rig(gains="default", payload_kg=spec["payload_kg"],
+              bus="inproc" if inproc.unavailable() is None else "private",
               model_payload_kg=spec.get("model_payload_kg"), robot=robot,
               encoder_noise_rad=spec["encoder_noise_rad"], frame_loss=spec["loss"],
               seed=spec["seed"], node=spec["node"],
