@@ -798,15 +798,24 @@ def table(res: dict) -> str:
                 row(f"cpu us/tick {k}", ", ".join(f"{n} {p:g}" for n, p in v.items()),
                     f"(cpu % {', '.join(f'{n} {p:g}' for n, p in lp['cpu_pct'][k].items())})")
         row("host drops (traced)", str(lp.get("host_drops")), "datagrams the kernel dropped for the tracer")
+        fl = flatten(res).get("bus_floor_to_ceiling")
+        if fl is not None:
+            row("bus_floor_to_ceiling", f"x{fl}", "the most the bus path could give: ceiling tick + "
+                "one C round trip through armfw (rtt one cpu p50), no Python at all")
     rg = res.get("rig")
     if rg and not failed("rig"):
         row("rig_ticks_per_s (bus)", rg.get("bus_ticks_per_s"), "armrig.Rig.run, plant in process, "
             "firmware a process on a private bus")
+        f = flatten(res)
         row("rig_ticks_per_s (inproc)", rg.get("inproc_ticks_per_s"),
-            rg.get("inproc_unavailable", "armrig.Rig(bus='inproc'): the same frames, no socket"))
+            rg.get("inproc_unavailable", "armrig.Rig(bus='inproc'): the same frames, no socket")
+            + (f"; x{f.get('rig_inproc_to_ceiling')} ceiling, x{f.get('rig_bus_to_ceiling')} on the bus"
+               if f.get("rig_inproc_to_ceiling") else ""))
     rtt = res.get("rtt")
     if rtt and not failed("rtt"):
         for k, v in rtt.items():
+            if k == "section_wall_s":
+                continue
             if isinstance(v, dict):
                 row(f"rtt_us {k}", f"{v['p50_us']:g} / {v['p99_us']:g} / {v['max_us']:g}",
                     f"p50 / p99 / max, {v['samples']} round trips")
@@ -921,7 +930,8 @@ def flatten(res: dict) -> dict:
         flat["rig_inproc_ticks_per_s"] = res["rig"].get("inproc_ticks_per_s")
     if isinstance(res.get("rtt"), dict) and "error" not in res["rtt"]:
         flat["rtt_us"] = {k: ({q[:-3]: v[q] for q in ("p50_us", "p99_us", "max_us")}
-                              if isinstance(v, dict) else v) for k, v in res["rtt"].items()}
+                              if isinstance(v, dict) else v) for k, v in res["rtt"].items()
+                          if k != "section_wall_s"}
     if isinstance(res.get("tick"), dict):
         flat["firmware_tick_ns"] = res["tick"].get("firmware_tick_ns")
     if isinstance(res.get("kin"), dict):
@@ -944,6 +954,17 @@ def flatten(res: dict) -> dict:
         flat["m4"] = {"tick_mean_pct": m4["budget"]["budget"]["tick_mean_pct"],
                       "tick_worst_pct": m4["budget"]["budget"]["tick_worst_pct"],
                       "rig_ticks_per_s": m4.get("rig_ticks_per_s")}
+    # the transport's floor: the ceiling's tick plus one round trip through
+    # armfw on one CPU (rtt_probe, C on both ends, no Python): the most the
+    # bus path could give with no cost of ours at all
+    rtt1 = ((res.get("rtt") or {}).get("udp_multicast one cpu") or {})
+    c_us = lp.get("plant_only_us_per_tick")
+    if isinstance(rtt1, dict) and rtt1.get("p50_us") and c_us:
+        flat["bus_floor_to_ceiling"] = round(c_us / (c_us + rtt1["p50_us"]), 2)
+    if isinstance(res.get("rig"), dict) and lp.get("plant_only_ticks_per_s"):
+        for k in ("bus", "inproc"):
+            v = res["rig"].get(f"{k}_ticks_per_s")
+            flat[f"rig_{k}_to_ceiling"] = ratio(v, lp["plant_only_ticks_per_s"])
     flat["failed_sections"] = {k: v["error"] for k, v in res.items()
                                if isinstance(v, dict) and "error" in v}
     return flat
