@@ -417,18 +417,17 @@ def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool =
     if faults is not None and faults.frame_faults:
         bus = FaultyBus(bus, faults, fault_counters)
     codec = PlantCodec(node)
-    port = open_port(bus, [(codec.tq_id, 0x7FF)])
+    port = open_port(bus, [(codec.tq_id, 0x7FF)], expect=(codec.tq_id, codec.tq_len))
     loop = PlantLoop(port, plant, node=node, ee_divider=ee_divider, status_divider=status_divider,
                      mode=mode, stop=stop, duration_s=duration_s, faults=faults,
                      fault_counters=fault_counters, on_tick=on_tick)
-    timed = mode != "lockstep"
-    if timed:
-        # A full collection walks every object the process holds (PyBullet's,
-        # numpy's, cantools' database: tens of milliseconds): long enough to
-        # miss ticks. The loop's own garbage is acyclic and freed by reference
-        # counting, so move what exists now out of the collector's way.
-        gc.collect()
-        gc.freeze()
+    # A full collection walks every object the process holds (PyBullet's,
+    # numpy's, cantools' database: tens of milliseconds): in real time long
+    # enough to miss ticks, in lockstep time the loop does not step. The
+    # loop's own garbage is acyclic and freed by reference counting, so move
+    # what exists now out of the collector's way, in every mode.
+    gc.collect()
+    gc.freeze()
     t_start = time.monotonic()
     try:
         if lockstep:
@@ -440,8 +439,7 @@ def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool =
             loop.realtime(torque_timeout_s, plant.dt_s if max_lag_s is None else max_lag_s,
                           brake_until_first_torque, sleep_first=isinstance(port, UdpPort))
     finally:
-        if timed:
-            gc.unfreeze()
+        gc.unfreeze()
         port.close()
         loop.stats.undecodable = port.undecodable
         loop.stats.t_end = time.monotonic()

@@ -70,13 +70,16 @@ class UdpPort:
     a BlockingIOError raised and caught) were most of its waiting's cost.
     Shorter waits (real time: up to the tick's deadline) keep the select()."""
 
-    def __init__(self, bus: UdpMulticastBus, keep: list[tuple[int, int]]) -> None:
+    def __init__(self, bus: UdpMulticastBus, keep: list[tuple[int, int]],
+                 expect: tuple[int, int] | None = None) -> None:
         mc = bus._multicast
         self.sock: socket.socket = mc._socket
         self.dest = mc._send_destination
         self.max_buffer = mc.max_buffer
         self.undecodable = 0
         pycan_wire.attach_filter(self.sock, pycan_wire.id_filter_program(keep))
+        #: the frame this port mostly receives (id, length), read the short way
+        self._unpack = pycan_wire.unpacker_for(*expect) if expect else pycan_wire.unpack
         self._was_timeout = self.sock.gettimeout()
         self.sock.settimeout(None)                     # blocking; the kernel times out
         self._set_rcvtimeo(BLOCK_S)
@@ -106,7 +109,7 @@ class UdpPort:
                 d = sock.recv(self.max_buffer, _dontwait)
             except BlockingIOError:
                 return None
-        f = pycan_wire.unpack(d)
+        f = self._unpack(d)
         if f is not None:
             return f
         try:
@@ -126,9 +129,11 @@ class UdpPort:
             pass
 
 
-def open_port(bus, keep: list[tuple[int, int]]) -> BusPort | UdpPort:
+def open_port(bus, keep: list[tuple[int, int]],
+              expect: tuple[int, int] | None = None) -> BusPort | UdpPort:
     """The fast port where the bus is python-can's udp_multicast, else BusPort
-    (whose bus filters, if any, are the caller's)."""
+    (whose bus filters, if any, are the caller's). expect: the (id, length)
+    of the frame it will mostly receive (read the short way)."""
     if isinstance(bus, UdpMulticastBus):
-        return UdpPort(bus, keep)
+        return UdpPort(bus, keep, expect)
     return BusPort(bus)

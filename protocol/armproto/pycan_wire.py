@@ -84,17 +84,59 @@ def _int(v: int) -> bytes:
     return b"\xce" + v.to_bytes(4, "big")
 
 
-def pack(arbitration_id: int, data: bytes, is_extended_id: bool = False,
-         timestamp: float = 0.0) -> bytes:
-    """The datagram python-can sends for a classical data frame without a
-    channel (ids < 2**32, at most 8 bytes; ValueError otherwise, python-can
-    itself would not check)."""
-    n = len(data)
-    if not (0 <= arbitration_id < 1 << 32 and n <= 8):
-        raise ValueError("pack() covers classical data frames only")
+def _prefix(arbitration_id: int, n: int, is_extended_id: bool, timestamp: float) -> bytes:
+    """Everything of pack()'s datagram before the payload."""
     return b"".join((HEAD, _F64.pack(timestamp), _KEY["arbitration_id"], _int(arbitration_id),
                      _EXT_KEY, _TRUE if is_extended_id else _FALSE, _MID, bytes((n,)),
-                     _DATA_KEY, bytes((n,)), bytes(data), _TAIL))
+                     _DATA_KEY, bytes((n,))))
+
+
+#: pack()'s prefixes without a timestamp (the plant's frames), by (id, length, extended)
+_PREFIXES: dict[tuple[int, int, bool], bytes] = {}
+
+
+def pack(arbitration_id: int, data: bytes, is_extended_id: bool = False,
+         timestamp: float | None = None) -> bytes:
+    """The datagram python-can sends for a classical data frame without a
+    channel (ids < 2**32, at most 8 bytes; ValueError otherwise, python-can
+    itself would not check). Without a timestamp (0.0 on the wire, as the
+    plant sends), the bytes before the payload are the same for every frame
+    of an id and length: built once, then one concatenation a frame."""
+    n = len(data)
+    if timestamp is None:
+        key = (arbitration_id, n, is_extended_id)
+        pre = _PREFIXES.get(key)
+        if pre is None:
+            if not (0 <= arbitration_id < 1 << 32 and n <= 8):
+                raise ValueError("pack() covers classical data frames only")
+            if len(_PREFIXES) < 4096:
+                pre = _PREFIXES[key] = _prefix(arbitration_id, n, bool(is_extended_id), 0.0)
+            else:
+                pre = _prefix(arbitration_id, n, bool(is_extended_id), 0.0)
+        return pre + bytes(data) + _TAIL
+    if not (0 <= arbitration_id < 1 << 32 and n <= 8):
+        raise ValueError("pack() covers classical data frames only")
+    return _prefix(arbitration_id, n, is_extended_id, timestamp) + bytes(data) + _TAIL
+
+
+def unpacker_for(arbitration_id: int, n: int):
+    """unpack() for a receiver that expects one standard id and length (the
+    plant: TORQUE_SETPOINT): a datagram with exactly pack()'s layout for that
+    id and length, whatever its timestamp, is read with three comparisons;
+    anything else goes to unpack() (same answer, the long way)."""
+    head, mid = HEAD, _prefix(arbitration_id, n, False, 0.0)[len(HEAD) + 8:]
+    at = len(HEAD) + 8
+    data_at = at + len(mid)
+    size = data_at + n + len(_TAIL)
+    tail = _TAIL
+    full = unpack
+
+    def fast(d: bytes):
+        if (len(d) == size and d[:12] == head and d[at:data_at] == mid
+                and d[data_at + n:] == tail):
+            return arbitration_id, False, d[data_at:data_at + n]
+        return full(d)
+    return fast
 
 
 def pack_message(msg: can.Message) -> bytes:

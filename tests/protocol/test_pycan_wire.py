@@ -67,6 +67,36 @@ def test_pack_is_python_cans_bytes():
         assert pycan_wire.pack_message(m) == pack_message(m)
 
 
+def test_pack_without_a_timestamp_is_python_cans_bytes_at_zero():
+    """The plant's form: no timestamp, the prefix built once per id and length."""
+    for m in random_frames(3000, 11):
+        m.timestamp = 0.0
+        for _ in range(2):                       # built, then from the cache
+            assert pycan_wire.pack(m.arbitration_id, m.data, m.is_extended_id) == pack_message(m)
+
+
+def test_unpacker_for_one_id_reads_what_unpack_reads():
+    """unpacker_for(id, n): the same answer as unpack() on that id's frames
+    (any timestamp), on other ids and lengths, and on mutated datagrams."""
+    rng = random.Random(12)
+    fast = pycan_wire.unpacker_for(0x21, 8)
+    frames = random_frames(1500, 13) + [
+        can.Message(timestamp=rng.choice([0.0, time.time()]), arbitration_id=0x21,
+                    is_extended_id=False, data=bytes(rng.getrandbits(8) for _ in range(8)))
+        for _ in range(1500)]
+    hits = 0
+    for m in frames:
+        d = pack_message(m)
+        assert fast(d) == pycan_wire.unpack(d)
+        hits += fast(d) is not None and m.arbitration_id == 0x21 and not m.is_extended_id
+        for _ in range(3):
+            b = bytearray(d)
+            b[rng.randrange(len(b))] = rng.getrandbits(8)
+            assert fast(bytes(b)) == pycan_wire.unpack(bytes(b)), bytes(b).hex()
+        assert fast(d[:-1]) == pycan_wire.unpack(d[:-1]) and fast(d + b"\0") == pycan_wire.unpack(d + b"\0")
+    assert hits >= 1500
+
+
 def test_unpack_reads_what_python_can_reads():
     for m in random_frames(3000, 2):
         d = pack_message(m)

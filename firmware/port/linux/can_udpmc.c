@@ -418,6 +418,10 @@ static int udpmc_recv(void *impl, fw_can_frame_t *frame, int64_t timeout_us)
 {
     udpmc_t *u = impl;
     int64_t deadline = fw_link_deadline_us(timeout_us);
+    /* The first wait of a call asked for UDPMC_BLOCK_US or more blocks in
+     * recvmmsg (its kernel timeout is UDPMC_BLOCK_US: it ends by the deadline,
+     * give or take the microseconds since the call began). */
+    bool first_wait = timeout_us < 0 || timeout_us >= UDPMC_BLOCK_US;
     for (;;) {
         while (u->count > 0u) {
             const unsigned k = u->head++;
@@ -437,7 +441,8 @@ static int udpmc_recv(void *impl, fw_can_frame_t *frame, int64_t timeout_us)
             /* The socket was empty after the last read: wait first. A long
              * wait blocks in recvmmsg itself (it returns at once if something
              * came meanwhile); a short one waits in ppoll to its deadline. */
-            if (deadline < 0 || deadline - fw_link_now_us() >= UDPMC_BLOCK_US) {
+            if (first_wait || deadline < 0 || deadline - fw_link_now_us() >= UDPMC_BLOCK_US) {
+                first_wait = false;
                 block = true;
             } else {
                 int rc = fw_link_wait_readable(u->rx, deadline);
