@@ -55,8 +55,6 @@ def unavailable(firmware=None) -> str | None:
     lib = library_for(fw.path)
     if not lib.exists():
         return f"{lib} is missing (make builds it beside {fw.path.name})"
-    if lib.stat().st_mtime < fw.path.stat().st_mtime - 1:
-        return f"{lib} is older than {fw.path} (run make)"
     return None
 
 
