@@ -58,6 +58,10 @@ GOAL_COLOURS = {"sent": (160, 160, 160), "accepted": (255, 200, 0), "reached": (
                 "rejected": (220, 40, 40), "aborted": (220, 40, 40)}
 
 
+#: Chunk sizes: rows buffered before a flush, and the longest wait (wall s),
+#: with a live viewer and for a file alone (see Tracer.__init__).
+LIVE_FLUSH_ROWS, LIVE_LATENCY_S = 8192, 0.25
+FILE_FLUSH_ROWS, FILE_LATENCY_S = 65536, 30.0
 #: How far ahead of the latest encoder tick a trace frame's tick may be (see _place).
 AHEAD_TICKS = 8
 #: One sim step in integer nanoseconds (float seconds would round unevenly on the timeline).
@@ -105,7 +109,7 @@ class Tracer(can.Listener):
                  connect_url: str | None = None, node: int | None = None,
                  robot_cfg: dict | None = None, payload_kg: float | None = None,
                  workspace: bool = False, decimate: int = 1, pose_divider: int = 10,
-                 flush_rows: int = 8192, max_latency_s: float | None = None,
+                 flush_rows: int | None = None, max_latency_s: float | None = None,
                  application_id: str = "armhil", grpc_port: int | None = None,
                  web_port: int | None = None, keep_viewer: bool = False,
                  write_footer: bool = True, recording_name: str | None = None):
@@ -123,10 +127,18 @@ class Tracer(can.Listener):
         self.node = int(config.bus().get("node", 1)) if node is None else int(node)
         self.decimate = int(decimate)
         self.pose_divider = int(pose_divider)
-        self.flush_rows = int(flush_rows)
-        # A viewer wants to see data soon; a file alone is better off with big chunks.
+        # A viewer wants to see data soon; a file alone is better off with big
+        # chunks. Each chunk also costs memory for as long as the recording is
+        # open: the file sink keeps an index entry per chunk (about a kB) for
+        # the .rrd's footer, written at close. At 8192 rows and 5 s that grew
+        # `armctl run`'s host by ~50 MB per simulated hour (make bench, rss);
+        # a file-only recording therefore flushes every FILE_FLUSH_ROWS rows
+        # or FILE_LATENCY_S, whichever comes first (docs/benchmarks.md).
         live = viewer != "none" or bool(connect_url)
-        self.max_latency_s = max_latency_s if max_latency_s is not None else (0.25 if live else 5.0)
+        self.flush_rows = int(flush_rows if flush_rows is not None else
+                              LIVE_FLUSH_ROWS if live else FILE_FLUSH_ROWS)
+        self.max_latency_s = max_latency_s if max_latency_s is not None else (
+            LIVE_LATENCY_S if live else FILE_LATENCY_S)
         self.clock = TickClock()
         self._rows = {kind: _Rows() for kind in TRACE}
         self._ee = _Rows()
@@ -481,4 +493,5 @@ class Recorder(Tracer):
 
     def __init__(self, path: str | Path, application_id: str = "armhil", flush_every: int = 8192):
         # Chunks of a few hundred rows bloat the file (each carries its schema): never smaller.
-        super().__init__(path, application_id=application_id, flush_rows=max(flush_every, 8192))
+        super().__init__(path, application_id=application_id,
+                         flush_rows=max(flush_every, FILE_FLUSH_ROWS))
