@@ -11,8 +11,9 @@ The run is paced at --rtf (default 4: simulated time 4x the wall clock, as
 the host still reads every frame (at RTF=0 a Python reader of a free-running
 lockstep bus falls behind, and what it would keep is the kernel's queue, not
 its own memory). Growth is the slope of a least-squares line through the
-samples after the first 20 % of the run (start-up: imports, the recording's
-first chunks, allocator pools), scaled by the run's simulated time per wall
+lowest samples of six windows after the first 20 % of the run (start-up:
+imports, the recording's first chunks, allocator pools; the troughs, since
+the tracer's buffer fills and empties at every flush), scaled by the run's simulated time per wall
 second (from armctl run's own summary line). Goals along the demo path keep
 the arm moving (armctl goal, from this process, on the stack's bus).
 """
@@ -138,7 +139,11 @@ def run(seconds: float, rtf: float, logs: Path) -> dict:
             out[who] = None
             continue
         kept = [x for x in s if x[0] >= 0.2 * wall]
-        sl = slope_per_s(kept)
+        # the lower envelope: the tracer's buffer fills and empties at each
+        # flush (a sawtooth of a few MB); what stays is its troughs' slope
+        w = max(1, len(kept) // 6)
+        troughs = [min(kept[k:k + w], key=lambda x: x[1]) for k in range(0, len(kept), w)]
+        sl = slope_per_s(troughs)
         out[who] = {"first_kb": s[0][1], "last_kb": s[-1][1], "samples": len(s),
                     "series_kb": [r for _, r in s[::max(1, len(s) // 20)]],
                     "kb_per_wall_s": None if sl is None else round(sl, 3),

@@ -61,7 +61,7 @@ GOAL_COLOURS = {"sent": (160, 160, 160), "accepted": (255, 200, 0), "reached": (
 #: Chunk sizes: rows buffered before a flush, and the longest wait (wall s),
 #: with a live viewer and for a file alone (see Tracer.__init__).
 LIVE_FLUSH_ROWS, LIVE_LATENCY_S = 8192, 0.25
-FILE_FLUSH_ROWS, FILE_LATENCY_S = 65536, 30.0
+FILE_FLUSH_ROWS, FILE_LATENCY_S = 32768, 30.0
 #: How far ahead of the latest encoder tick a trace frame's tick may be (see _place).
 AHEAD_TICKS = 8
 #: One sim step in integer nanoseconds (float seconds would round unevenly on the timeline).
@@ -493,5 +493,4 @@ class Recorder(Tracer):
 
     def __init__(self, path: str | Path, application_id: str = "armhil", flush_every: int = 8192):
         # Chunks of a few hundred rows bloat the file (each carries its schema): never smaller.
-        super().__init__(path, application_id=application_id,
-                         flush_rows=max(flush_every, FILE_FLUSH_ROWS))
+        super().__init__(path, application_id=application_id, flush_rows=max(flush_every, 8192))
