@@ -200,10 +200,12 @@ class PlantLoop:
             self.stats.send_errors += 1
             return False
 
-    def send_encoder(self) -> None:
-        """ENCODER_FEEDBACK of the state now (unless a fault holds it back)."""
+    def send_encoder(self, q=None) -> None:
+        """ENCODER_FEEDBACK of the state now (unless a fault holds it back);
+        q: the plant's joint angles now, if the caller has just read them."""
         self.last_tx = time.monotonic()
-        q = self.plant.joint_angles()
+        if q is None:
+            q = self.plant.joint_angles()
         if self.pf is not None:
             q = self.pf.encoder_q(self.run_t, q)
             if q is None:
@@ -223,12 +225,13 @@ class PlantLoop:
         self.stats.brake_ticks += brake
         self.tick = (self.tick + 1) % TICK_MOD
 
-    def publish(self, encoder: bool = True) -> None:
+    def publish(self, encoder: bool = True, q=None) -> None:
         """The frames of the state just stepped to: ENCODER (unless encoder is
         False: a frame the firmware never gets), and PLANT_EE / PLANT_STATUS
-        on their dividers; then on_tick."""
+        on their dividers; then on_tick. q: the joint angles, if the caller
+        has just read them (a rig's truth row)."""
         if encoder:
-            self.send_encoder()
+            self.send_encoder(q)
         n = self.stats.ticks
         if n % self.ee_divider == 0:
             if self._send(self.codec.ee(self.ee_seq, self.plant.ee_position())):
@@ -249,32 +252,35 @@ class PlantLoop:
         if self.on_tick is not None:
             self.on_tick(self.plant, self.stats)
 
-    def await_answer(self, wait_s: float, resend: bool = True) -> dict | None:
+    def await_answer(self, wait_s: float, resend: bool = True) -> tuple | None:
         """The TORQUE_SETPOINT answering ENCODER(self.tick), read from the port
-        (every frame goes to on_frame first). After wait_s of wall time
-        since the last encoder frame: ENCODER(tick) again and go on waiting
-        (resend); without resend, None after wait_s from now. None also once
-        stop is set."""
-        stats, codec, port, on_frame = self.stats, self.codec, self.port, self.on_frame
-        deadline = (self.last_tx if resend else time.monotonic()) + wait_s
-        while not self.stop.is_set():
-            remaining = deadline - time.monotonic()
+        (every frame goes to on_frame first), as its signals in DBC order:
+        (TQ_TICK, TQ_BRAKE, TQ_TAU0, TQ_TAU1, TQ_TAU2). After wait_s of wall
+        time since the last encoder frame: ENCODER(tick) again and go on
+        waiting (resend); without resend, None after wait_s from now. None
+        also once stop is set."""
+        stats, port, on_frame = self.stats, self.port, self.on_frame
+        torque, recv, stopped, monotonic = self.codec.torque_tuple, port.recv, self.stop.is_set, time.monotonic
+        tick = self.tick
+        deadline = (self.last_tx if resend else monotonic()) + wait_s
+        while not stopped():
+            remaining = deadline - monotonic()
             if remaining <= 0:
                 if not resend:
                     return None
                 self.send_encoder()
                 deadline = self.last_tx + wait_s
                 continue
-            frame = port.recv(min(remaining, 0.1))   # 0.1 s: stop stays responsive
+            frame = recv(remaining if remaining < 0.1 else 0.1)   # 0.1 s: stop stays responsive
             if frame is None:
                 continue
             if on_frame is not None and on_frame(frame) is False:
                 continue
-            sig = codec.torque(frame)
+            sig = torque(frame)
             if sig is None:
                 continue
             stats.torque_rx += 1
-            if sig["TQ_TICK"] != self.tick:
+            if sig[0] != tick:
                 stats.stale_torque += 1
                 continue
             return sig
@@ -311,16 +317,15 @@ class PlantLoop:
             elif sched is not None:
                 sched.restart(stats.ticks)      # the schedule starts with the first answer
             answered = True
-            tau, brake = _tau(sig)
             stats.torque_applied += 1
             self.age_max = stats.torque_age_max = 1   # each tick's own answer
-            self.step(tau, brake)
+            self.step([sig[2], sig[3], sig[4]], bool(sig[1]))
             if sched is not None:
                 if (ahead := sched.slot(stats.ticks) - time.monotonic()) > 0:
                     time.sleep(ahead)
                 sched.check(stats.ticks, time.monotonic())
             self.publish()
-            if self.maybe_restart():
+            if self.pf is not None and self.maybe_restart():
                 answered = False
                 self.send_encoder()
 
@@ -412,18 +417,17 @@ def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool =
     if faults is not None and faults.frame_faults:
         bus = FaultyBus(bus, faults, fault_counters)
     codec = PlantCodec(node)
-    port = open_port(bus, [(codec.tq_id, 0x7FF)])
+    port = open_port(bus, [(codec.tq_id, 0x7FF)], expect=(codec.tq_id, codec.tq_len))
     loop = PlantLoop(port, plant, node=node, ee_divider=ee_divider, status_divider=status_divider,
                      mode=mode, stop=stop, duration_s=duration_s, faults=faults,
                      fault_counters=fault_counters, on_tick=on_tick)
-    timed = mode != "lockstep"
-    if timed:
-        # A full collection walks every object the process holds (PyBullet's,
-        # numpy's, cantools' database: tens of milliseconds): long enough to
-        # miss ticks. The loop's own garbage is acyclic and freed by reference
-        # counting, so move what exists now out of the collector's way.
-        gc.collect()
-        gc.freeze()
+    # A full collection walks every object the process holds (PyBullet's,
+    # numpy's, cantools' database: tens of milliseconds): in real time long
+    # enough to miss ticks, in lockstep time the loop does not step. The
+    # loop's own garbage is acyclic and freed by reference counting, so move
+    # what exists now out of the collector's way, in every mode.
+    gc.collect()
+    gc.freeze()
     t_start = time.monotonic()
     try:
         if lockstep:
@@ -435,8 +439,7 @@ def run_bridge(bus: can.BusABC, plant: Plant, *, node: int = 1, lockstep: bool =
             loop.realtime(torque_timeout_s, plant.dt_s if max_lag_s is None else max_lag_s,
                           brake_until_first_torque, sleep_first=isinstance(port, UdpPort))
     finally:
-        if timed:
-            gc.unfreeze()
+        gc.unfreeze()
         port.close()
         loop.stats.undecodable = port.undecodable
         loop.stats.t_end = time.monotonic()
