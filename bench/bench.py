@@ -38,7 +38,6 @@ import json
 import os
 import platform
 import random
-import re
 import signal
 import statistics
 import subprocess
@@ -54,6 +53,8 @@ sys.path.insert(0, str(HERE))
 from armproto import ROOT, config  # noqa: E402
 from armproto.bus import link_spec, open_bus, socketcan_available  # noqa: E402
 from armproto.dbc import frames as frames_of  # noqa: E402
+
+from armhil.launch.children import stop as children_stop  # noqa: E402
 
 BUILD = ROOT / "build"
 LOGS = BUILD / "bench-logs"
@@ -81,16 +82,6 @@ def cpu_s(pid: int) -> float:
     except OSError:
         return float("nan")
     return (int(f[11]) + int(f[12])) / CLK_TCK
-
-
-def rss_kb(pid: int) -> int | None:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
 
 
 class CpuWindow:
@@ -176,18 +167,9 @@ def stats_of(who: str, path: Path, child=None) -> dict:
 
 
 def stop_children(children, timeout_s: float = 30.0) -> None:
-    """SIGTERM to each, then wait for each to exit (they write --stats-json
-    as they stop); SIGKILL only for one that has not exited after timeout_s."""
-    procs = [getattr(c, "popen", c) for c in children if c is not None]
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-    for p in procs:
-        try:
-            p.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
+    """SIGTERM to each, then a wait for each (they write --stats-json as they
+    stop); SIGKILL only for one that has not exited after timeout_s."""
+    children_stop(children, timeout_s)
 
 
 def pinned(cpu: int | None):

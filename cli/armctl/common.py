@@ -180,3 +180,24 @@ def open_bus(args, streams: bool = True):
     from armproto.dbc import answer_filters
     kw = {} if streams else {"can_filters": list(answer_filters())}
     return _open(args.interface, args.channel, allow_real_network=args.allow_real_network, **kw)
+
+
+def tap_until_stopped(bus, sinks, duration_s: float | None) -> None:
+    """Feed every frame on bus to sinks (armhil.canlog.Tap) until duration_s
+    has passed (None: forever), Ctrl-C or SIGTERM; the tap is closed, so the
+    sinks have every frame it read, whichever way it ends."""
+    import signal
+    import time
+
+    from armhil.canlog import Tap
+    stop = {"now": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    tap = Tap(bus, sinks)
+    deadline = None if duration_s is None else time.monotonic() + duration_s
+    try:
+        while not stop["now"] and (deadline is None or time.monotonic() < deadline):
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        tap.close()

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import signal
-import time
 
-from .common import add_bus_options, finite_float, open_bus
+from .common import add_bus_options, finite_float, open_bus, tap_until_stopped
 
 EXAMPLE = """example:
   armctl log build/run.blf --duration 10     # 10 s of the bus, Vector BLF
@@ -31,23 +29,13 @@ def add_subparser(subparsers):
 def _do_log(args) -> int:
     from armproto import ArmhilError
 
-    from armhil.canlog import CanLog, Tap
+    from armhil.canlog import CanLog
 
     if args.duration is not None and args.duration <= 0:
         raise ArmhilError("--duration must be > 0")
     log = CanLog(args.file)
-    stop = {"now": False}
-    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     with open_bus(args) as bus:
-        tap = Tap(bus, [log])
-        deadline = None if args.duration is None else time.monotonic() + args.duration
-        try:
-            while not stop["now"] and (deadline is None or time.monotonic() < deadline):
-                time.sleep(0.05)
-        except KeyboardInterrupt:
-            pass
-        finally:
-            tap.close()
+        tap_until_stopped(bus, [log], args.duration)
     print(f"armctl log: {log.frames} frames to {log.path}")
     return 0
 

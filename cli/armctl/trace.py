@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
-import time
 
-from .common import add_bus_options, finite_float, open_bus, resolve_node
+from .common import add_bus_options, finite_float, open_bus, resolve_node, tap_until_stopped
 
 EXAMPLE = """examples:
   armctl trace --viewer web --save build/live.rrd      # attach to the running bus, serve the web viewer
@@ -86,7 +84,6 @@ def _do_trace(args) -> int:
         finally:
             tracer.close()
     else:
-        from armhil.canlog import Tap
         from armhil.nsbridge import rerun_sinks
 
         viewer, connect = rerun_sinks(viewer, args.connect)   # through the namespace bridge
@@ -98,17 +95,7 @@ def _do_trace(args) -> int:
                 print(f"armctl trace: open {tracer.plan.url}", flush=True)
             print(f"armctl trace: tracing node {node} to {tracer.plan.describe()}; Ctrl-C stops",
                   flush=True)
-            stop = {"now": False}
-            signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
-            tap = Tap(bus, [tracer])
-            deadline = None if args.duration is None else time.monotonic() + args.duration
-            try:
-                while not stop["now"] and (deadline is None or time.monotonic() < deadline):
-                    time.sleep(0.05)
-            except KeyboardInterrupt:
-                pass
-            finally:
-                tap.close()
+            tap_until_stopped(bus, [tracer], args.duration)
     c = tracer.counters()
     if args.json:
         print(json.dumps(c))

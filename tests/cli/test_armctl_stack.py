@@ -1,6 +1,9 @@
-"""Every armctl subcommand run as a user runs it (a subprocess) against one
-lockstep stack for the module: its output, its JSON and its exit code.
-Without a firmware: test_armctl_no_answer.py; bad input: test_armctl_exits.py."""
+"""Every armctl subcommand against one lockstep stack for the module: its
+output, its JSON and its exit code. The commands run through armctl's own
+main() in this process (the same parser, bus and printing; no Python
+start-up per call); test_entry_point_goal_over_the_bus and the e-stop test
+run the installed console script as a process, as a user does. Without a
+firmware: test_armctl_no_answer.py; bad input: test_armctl_exits.py."""
 
 from __future__ import annotations
 
@@ -15,7 +18,7 @@ from armproto.bus import open_bus
 from armproto.dbc import answer_filters
 from helpers import ROOT
 from helpers.bus import ANSWER_S
-from helpers.cli import armctl
+from helpers.cli import armctl, armctl_here
 from helpers.stack import running_stack
 
 pytestmark = pytest.mark.stack
@@ -50,7 +53,7 @@ def leaves_it_enabled(stack):
 def run(stack, *args, rc=0):
     """armctl ARGS on the stack's bus; the firmware's answers are awaited
     ANSWER_S (the machine may be loaded), which changes no outcome here."""
-    r = armctl(*args, "-i", stack.interface, "-c", stack.channel, "--timeout", ANSWER_S, timeout=300)
+    r = armctl_here(*args, "-i", stack.interface, "-c", stack.channel, "--timeout", ANSWER_S)
     assert r.returncode == rc, f"armctl {' '.join(args)} -> {r.returncode}\n{r.stdout}{r.stderr}"
     return r
 

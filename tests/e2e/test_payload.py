@@ -21,7 +21,7 @@ DEMO_PATH = ROOT / "configs" / "demo_path.csv"
 
 
 def path(gains, goals, dwell_s: float) -> list[dict]:
-    with Rig(gains=gains, payload_kg=30.0, model_payload_kg=0.01) as rig:
+    with Rig(gains=gains, payload_kg=30.0) as rig:
         rig.enable()
         return rig.path(goals, dwell_s=dwell_s)
 

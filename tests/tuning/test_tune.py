@@ -88,7 +88,7 @@ def small_run(tmp_path_factory):
     import sys
 
     d = tmp_path_factory.mktemp("small")
-    r = subprocess.run([sys.executable, "-m", "armhil.cli.main", *SMALL, "--out", d / "t.toml",
+    r = subprocess.run([sys.executable, "-m", "armctl.main", *SMALL, "--out", d / "t.toml",
                         "--report", d / "r.json"], capture_output=True, text=True, cwd=d, timeout=1800)
     return r, d
 
@@ -105,7 +105,7 @@ def test_a_joint_with_nothing_better_keeps_the_seeds_gains_and_says_why(small_ru
 
     r, d = small_run
     assert r.returncode == EXIT_KEPT_SEED, r.stdout + r.stderr
-    helptext = subprocess.run([sys.executable, "-m", "armhil.cli.main", "tune", "--help"],
+    helptext = subprocess.run([sys.executable, "-m", "armctl.main", "tune", "--help"],
                               capture_output=True, text=True).stdout
     assert f"{EXIT_KEPT_SEED}  the seed's gains kept on some joint" in helptext   # the code is documented
     report = json.loads((d / "r.json").read_text())
