@@ -16,6 +16,22 @@ from helpers.stack import running_stack
 # the CI skip policy (tests/skip_policy.py) and the tiers (tests/tier_policy.py)
 pytest_plugins = ["skip_policy", "tier_policy"]
 
+#: Folders whose modules are long (real trials, make run, the bench's loop):
+#: collected first, so that pytest-xdist (--dist loadfile hands out modules
+#: in collection order) starts them early and the short ones fill the other
+#: worker, instead of one long module ending the run alone.
+LONG_FIRST = ("tuning", "e2e", "bench", "m4")
+
+
+def pytest_collection_modifyitems(items):
+    def rank(item):
+        parts = item.path.parts
+        for k, folder in enumerate(LONG_FIRST):
+            if folder in parts[-3:-1]:
+                return k
+        return len(LONG_FIRST)
+    items.sort(key=rank)               # stable: the order within a folder is kept
+
 
 @pytest.fixture(scope="session")
 def libfwcore():

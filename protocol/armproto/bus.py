@@ -224,10 +224,17 @@ def own_group_only(bus: can.BusABC) -> None:
     socket of this network namespace joined on that port, so two buses on
     different groups (two stacks, two rigs, two tests) would hear each
     other. Off, a socket gets only the groups it joined itself, as the
-    firmware's does (can_udpmc.c)."""
+    firmware's does (can_udpmc.c). What the socket queued before the
+    option was set (from bind and join to here, microseconds) may be another
+    group's: it is dropped, as frames sent before the bus existed."""
     sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
     if sock is not None and sock.family == socket.AF_INET:
         sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
+        while True:
+            try:
+                sock.recv(65536, socket.MSG_DONTWAIT)
+            except (BlockingIOError, InterruptedError):
+                break
 
 
 def link_spec(interface: str, channel: str, port: int | None = None) -> str:

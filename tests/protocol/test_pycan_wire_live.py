@@ -206,3 +206,33 @@ def test_answer_filters_drop_every_stream_in_the_kernel_and_nothing_else(group_p
     finally:
         tx.shutdown()
         rx.shutdown()
+
+
+def test_a_bus_hears_only_its_own_group_even_what_was_queued_before_it_was_told(group_port):
+    """Two groups on one port: open_bus's bus gets only its own group's frames
+    (IP_MULTICAST_ALL off), and what the socket had queued from the other
+    group before the option was set is dropped (armproto.bus.own_group_only).
+    Reproduced without a race: a stock bus joins the group, a datagram to
+    another group on the same port is queued on it, then own_group_only."""
+    from armproto.bus import own_group_only
+
+    group, port = group_port
+    other = fresh_group("239.76")[0]
+    listener_of_other = stock_bus(other, port)          # someone has joined the other group
+    tx, _ = raw_sender(group, port)
+    mine = stock_bus(group, port)
+    late = open_bus("udp_multicast", group, port=port, fd=True, allow_real_network=True)
+    try:
+        foreign = pack_message(can.Message(arbitration_id=0x11, is_extended_id=False, data=b"\x63"))
+        tx.sendto(foreign, (other, port))
+        time.sleep(0.05)
+        own_group_only(mine)                             # it had queued the other group's frame
+        assert drain(mine) == [] and drain(late) == []
+        tx.sendto(pack_message(can.Message(arbitration_id=0x21, is_extended_id=False, data=b"\x01")),
+                  (group, port))
+        assert [m.arbitration_id for m in drain(mine)] == [0x21]
+        assert [m.arbitration_id for m in drain(late)] == [0x21]
+    finally:
+        for b in (listener_of_other, mine, late):
+            b.shutdown()
+        tx.close()
