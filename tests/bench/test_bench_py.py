@@ -37,12 +37,19 @@ def test_a_failing_section_is_a_row_and_the_json_is_still_written(tmp_path, monk
     def broken(args):
         raise bench.BenchError("the plant did not write its figures: plant.json is missing")
 
+    ran = []
+
+    def next_one(args):
+        ran.append(True)
+        return {"computed_pct": 12.5, "computed_exact_pct": 11.0, "computed_frames_per_s": 7000}
+
     monkeypatch.setattr(bench, "sec_kin", broken)
+    monkeypatch.setattr(bench, "sec_busload", next_one)       # (the real one takes ~10 s)
     out = tmp_path / "bench.json"
     assert bench.main(["--only", "kin,busload", "--json", str(out)]) == 0
     j = json.loads(out.read_text())
     assert "plant.json is missing" in j["failed_sections"]["kin"]
-    assert j["detail"]["busload"]["computed_pct"] > 0          # the next section still ran
+    assert ran and j["detail"]["busload"]["computed_pct"] == 12.5   # the next section still ran
     assert "FAILED" in bench.table(j["detail"])
 
 

@@ -3,7 +3,9 @@ one line when none does (within --timeout), 1 from a plain shell where no
 stack runs, 2 and one line for a value out of the firmware's ranges, a goal
 beyond the wire's range refused as unreachable before it is sent. On a bus
 of the test's own with no firmware on it (these checks come after armctl
-has chosen its bus)."""
+has chosen its bus). armctl's main runs in this process (the same parser,
+bus and printing as the console script, without a Python start-up per
+command); the plain-shell case runs it as a process in a namespace of its own."""
 
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ import time
 import pytest
 
 from helpers import ROOT
-from helpers.cli import ARMCTL, BUS_COMMANDS, armctl
+from helpers.cli import ARMCTL, BUS_COMMANDS, armctl_here
 
 pytestmark = pytest.mark.stack
 
@@ -31,7 +33,7 @@ def empty_bus(bus_channel):
 @pytest.mark.parametrize("cmd", BUS_COMMANDS, ids=lambda c: " ".join(c[:2]))
 def test_no_firmware_one_line_exit_1_within_the_timeout(cmd, empty_bus):
     t0 = time.monotonic()
-    r = armctl(*cmd, *empty_bus, "--timeout", str(TIMEOUT_S))
+    r = armctl_here(*cmd, *empty_bus, "--timeout", str(TIMEOUT_S))
     waited = time.monotonic() - t0
     assert r.returncode == 1, r.stdout + r.stderr
     lines = (r.stdout + r.stderr).strip().splitlines()
@@ -66,20 +68,20 @@ def test_no_stack_at_all_outside_a_namespace(tmp_path):
     (["param", "set", "payload_kg", "500"], "must be within 0..200"),
 ])
 def test_bad_value_is_one_line_exit_2(args, needle, empty_bus):
-    r = armctl(*args, *empty_bus)
+    r = armctl_here(*args, *empty_bus)
     assert r.returncode == 2, r.stdout + r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], lines
 
 
 def test_unreachable_beyond_the_wire_range_is_refused_as_unreachable(empty_bus):
-    r = armctl("goal", "5", "0", "0", *empty_bus)
+    r = armctl_here("goal", "5", "0", "0", *empty_bus)
     assert r.returncode == 1
     assert "unreachable: outside_outer_shell" in r.stderr and "CART_GOAL" not in r.stderr
 
 
 def test_negative_numbers_parse(empty_bus):
-    r = armctl("kin", "ws", "-0.5", "1.2", "1.5")
+    r = armctl_here("kin", "ws", "-0.5", "1.2", "1.5")
     assert r.returncode == 0, r.stderr
-    r = armctl("goal", "-0.5", "1.2", "1.5", *empty_bus, "--timeout", "0.3")
+    r = armctl_here("goal", "-0.5", "1.2", "1.5", *empty_bus, "--timeout", "0.3")
     assert r.returncode == 1 and "no answer" in r.stderr     # parsed, sent, unanswered

@@ -5,15 +5,13 @@ parameter moves another)."""
 
 from __future__ import annotations
 
-import os
 import subprocess
-import sys
 
 import pytest
 
-pytestmark = pytest.mark.stack
+from helpers.cli import ARMCTL, armctl_here
 
-ARMCTL = [sys.executable, "-m", "armctl.main"]
+pytestmark = pytest.mark.stack
 
 
 def test_a_recording_traced_from_a_can_log_verifies(tmp_path):
@@ -35,11 +33,9 @@ def test_a_recording_traced_from_a_can_log_verifies(tmp_path):
 
 def test_effort_limit_below_i_clamp_is_refused_with_the_way_out(make_stack):
     stack, _ = make_stack(lockstep=True)
-    env = dict(os.environ, ARMHIL_INTERFACE=stack.interface, ARMHIL_CHANNEL=stack.channel)
 
-    def param(*args):
-        return subprocess.run([*ARMCTL, "param", *args], capture_output=True, text=True, env=env,
-                              timeout=120)
+    def param(*args):                  # armctl's main in this process, on the stack's bus
+        return armctl_here("param", *args, "-i", stack.interface, "-c", stack.channel)
 
     i_clamp = stack.gains["i_clamp"][1]
     r = param("set", "effort_limit", "100", "--joint", "1")

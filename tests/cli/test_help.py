@@ -54,7 +54,6 @@ ENTRY_POINTS = [
 
 def test_the_list_is_every_entry_point():
     """A new `python -m` package or script is either listed here or found."""
-    import armctl  # noqa: F401
 
     mains = {p.parent.name for p in ROOT.glob("*/**/__main__.py") if ".venv" not in p.parts}
     listed = {c[2].split(".")[-1] if c[1] == "-m" else "" for c in ENTRY_POINTS}
