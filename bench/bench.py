@@ -12,8 +12,10 @@ what each figure means and how it is measured):
   loop      per round, interleaved: plant_only_ticks_per_s (the ceiling: the
             plant stepped alone, no bus), baseline_ticks_per_s (the coursework's
             loop in Python, bench/baseline.py), lockstep_ticks_per_s (firmware +
-            plant), lockstep_traced_ticks_per_s (+ the host tracing every frame);
-            ratios to the ceiling and to the baseline; cpu_pct; medians of ROUNDS
+            plant), lockstep_traced_ticks_per_s (+ the host tracing every frame),
+            lockstep_inproc_ticks_per_s (the plant's loop on the firmware in
+            process, no socket: bench/inproc_loop.py); ratios to the ceiling
+            and to the baseline; cpu_pct; medians of ROUNDS
   rig       the test rig's own ticks/s (a plain armrig.Rig.run, the plant in
             this process): on the bus, and in process (bus="inproc") where built
   realtime  free-running at 1 kHz (SCHED_FIFO + a CPU each where permitted),
@@ -270,6 +272,19 @@ def plant_only_run(args, tag: str) -> dict:
     return {"ticks_per_s": out["ticks_per_s"], "us_per_tick": out["us_per_tick"]}
 
 
+def inproc_loop_run(args, tag: str) -> dict:
+    """The plant's lockstep loop on the firmware in process (no socket), in a
+    fresh interpreter on the same CPU as the ceiling."""
+    from armhil.launch import lockstep_cpu
+
+    why = inproc_available()
+    if why is not None:
+        raise BenchError(f"the in-process firmware is not built: {why}")
+    out = run_json([PY, str(HERE / "inproc_loop.py"), "--seconds", str(args.seconds)],
+                   timeout=120, preexec_fn=pinned(lockstep_cpu(1)))
+    return {"ticks_per_s": out["ticks_per_s"], "us_per_tick": out["us_per_tick"]}
+
+
 def lockstep_run(args, traced: bool, tag: str, node: int = 1) -> dict:
     """One armhil lockstep stack (armhil.launch.Stack); ticks/s and cpu over a
     window after warm-up, from the plant's own progress samples."""
@@ -392,7 +407,8 @@ def sec_loop(args) -> dict:
     kinds = {"plant_only": lambda r: plant_only_run(args, f"plant-only-{r}"),
              "baseline": lambda r: baseline_run(args, f"baseline-{r}"),
              "lockstep": lambda r: lockstep_run(args, False, f"lockstep-{r}"),
-             "traced": lambda r: lockstep_run(args, True, f"traced-{r}")}
+             "traced": lambda r: lockstep_run(args, True, f"traced-{r}"),
+             "inproc": lambda r: inproc_loop_run(args, f"inproc-{r}")}
     rounds: dict[str, list] = {k: [] for k in kinds}
     for r in range(args.rounds):
         for name, fn in kinds.items():
@@ -426,10 +442,12 @@ def sec_loop(args) -> dict:
         row["lockstep_to_ceiling"] = ratio(row["lockstep"], row["plant_only"])
         row["traced_to_ceiling"] = ratio(row["traced"], row["plant_only"])
         row["traced_to_baseline"] = ratio(row["traced"], row["baseline"])
+        row["inproc_to_ceiling"] = ratio(row["inproc"], row["plant_only"])
         per_round.append(row)
     errors = {k: [x["error"] for x in v if "error" in x] for k, v in rounds.items()}
     out = {"plant_only_ticks_per_s": c, "baseline_ticks_per_s": b, "lockstep_ticks_per_s": u,
-           "lockstep_traced_ticks_per_s": t,
+           "lockstep_traced_ticks_per_s": t, "lockstep_inproc_ticks_per_s": m("inproc"),
+           "inproc_to_ceiling": ratio(m("inproc"), c),
            "lockstep_to_ceiling": ratio(u, c), "traced_to_ceiling": ratio(t, c),
            "baseline_to_ceiling": ratio(b, c),
            "lockstep_to_baseline": ratio(u, b), "traced_to_baseline": ratio(t, b),
@@ -780,6 +798,9 @@ def table(res: dict) -> str:
                 row(f"cpu us/tick {k}", ", ".join(f"{n} {p:g}" for n, p in v.items()),
                     f"(cpu % {', '.join(f'{n} {p:g}' for n, p in lp['cpu_pct'][k].items())})")
         row("host drops (traced)", str(lp.get("host_drops")), "datagrams the kernel dropped for the tracer")
+        row("lockstep_inproc_ticks_per_s", lp.get("lockstep_inproc_ticks_per_s"),
+            f"x{lp.get('inproc_to_ceiling')} ceiling: the plant's loop on the firmware in process, "
+            "the same frames, no socket (bench/inproc_loop.py)")
         fl = flatten(res).get("bus_floor_to_ceiling")
         if fl is not None:
             row("bus_floor_to_ceiling", f"x{fl}", "the most the bus path could give: ceiling tick + "
@@ -899,7 +920,8 @@ def table(res: dict) -> str:
 
 FLAT = ("plant_only_ticks_per_s", "baseline_ticks_per_s", "lockstep_ticks_per_s",
         "lockstep_traced_ticks_per_s", "lockstep_to_ceiling", "traced_to_ceiling",
-        "baseline_to_ceiling", "lockstep_to_baseline", "traced_to_baseline")
+        "baseline_to_ceiling", "lockstep_to_baseline", "traced_to_baseline",
+        "lockstep_inproc_ticks_per_s", "inproc_to_ceiling")
 
 
 def flatten(res: dict) -> dict:

@@ -8,7 +8,7 @@ lockstep loop without its link, built from the same tree as build/armfw
 the plant and the rig send goes in, in sending order, and what the firmware
 answers comes back in its sending order, exactly as the bus delivers them
 to and from armfw, so a run records the same can.log byte for byte
-(tests/bench/test_inproc.py compares them on the scenario files).
+(tests/rig/test_inproc.py compares them on the scenario files).
 
 Why: a lockstep tick over the bus is two datagrams, two wake-ups and four
 system calls; on a shared VM that is more than the physics (make bench: rtt

@@ -29,7 +29,8 @@ def test_bench_loop_writes_every_ratio(tmp_path):
     j = json.loads(out.read_text())
     for k in ("plant_only_ticks_per_s", "baseline_ticks_per_s", "lockstep_ticks_per_s",
               "lockstep_traced_ticks_per_s", "lockstep_to_ceiling", "traced_to_ceiling",
-              "traced_to_baseline", "lockstep_to_baseline", "failed_sections"):
+              "traced_to_baseline", "lockstep_to_baseline", "lockstep_inproc_ticks_per_s",
+              "inproc_to_ceiling", "failed_sections"):
         assert k in j, k
     assert j["failed_sections"] == {}, j["failed_sections"]
     assert j["plant_only_ticks_per_s"] > 0 and j["lockstep_ticks_per_s"] > 0
