@@ -52,7 +52,7 @@ static void boot(th_t *r, const fw_ctrl_cfg_t *cfg)
  * short enough that the pose a new batch reports is a plausible step from the
  * last one for the encoder-jump watchdog (on, as armfw boots): ENC_BATCH ticks
  * at the motion's joint speed limit stay well under its threshold (both in
- * configs/rates.toml; tests/bench/test_bench_drivers.py runs this). */
+ * configs/rates.toml; tests/core/test_bench_drivers.py runs this). */
 #define ENC_BATCH 16
 
 static fw_can_frame_t goal_frame(const th_t *r, unsigned long g)

@@ -3,7 +3,7 @@
 
     scripts/dbc_to_md.py [dbc/arm.dbc] [-o dbc/PROTOCOL.md]
 
-`make protocol-doc` runs it; tests/host/test_protocol_doc.py fails while the
+`make protocol-doc` runs it; tests/protocol/test_protocol_doc.py fails while the
 checked-in dbc/PROTOCOL.md differs from what this writes. Only cantools is
 needed, so the output depends on nothing but the DBC and this script.
 """

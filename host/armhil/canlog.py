@@ -25,7 +25,7 @@ from armproto import ArmhilError
 from armproto.dbc import NODE_MASK, db
 
 #: Suffixes python-can reads and writes whose contents armhil has checked
-#: round-trip (tests/trace/test_canlog.py); .mf4 only where asammdf is installed.
+#: round-trip (tests/host/test_canlog_formats.py); .mf4 only where asammdf is installed.
 FORMATS = (".blf", ".asc", ".log", ".csv", ".trc", ".mf4")
 
 

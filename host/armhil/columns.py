@@ -6,7 +6,7 @@ Here a message's payloads are stacked as little-endian 64-bit words and each
 signal is shifted, masked, sign-extended and scaled for the whole batch. The
 signal layout (start bit, length, sign, scale, offset) is read from the DBC
 through cantools, so nothing about the wire format is repeated here;
-tests/trace/test_columns.py checks the result against cantools frame by frame.
+tests/host/test_tracer_unit.py checks the result against cantools frame by frame.
 
 Only what armhil's DBC uses is supported: little-endian signals in frames of
 up to 8 bytes, without multiplexing (FW_COUNTERS is decoded by cantools).
