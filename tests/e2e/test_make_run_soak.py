@@ -37,8 +37,9 @@ def record(name: str, figures: dict) -> None:
 
 def summary(output: str) -> dict:
     """The figures of make run's closing line."""
-    m = re.search(r"stopped after ([\d.]+) s simulated in ([\d.]+) s \(real-time factor ([\d.]+)"
-                  r"(?:, lowest ([\d.]+))?\); faults: ([^;]+); firmware deadline misses (\d+); "
+    m = re.search(r"stopped after ([\d.]+) s simulated in ([\d.]+) s \(real-time factor (?:>= )?([\d.]+)"
+                  r"(?: over the plant's [\d.]+ s of reported windows, lowest (?:>= )?([\d.]+)"
+                  r"| \(simulated / wall time\))\); faults: ([^;]+); firmware deadline misses (\d+); "
                   r"plant late ticks (\d+), slips (\d+)", output)
     assert m, f"no closing summary in:\n{output}"
     return {"sim_s": float(m[1]), "wall_s": float(m[2]), "rtf": float(m[3]),
