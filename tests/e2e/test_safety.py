@@ -4,15 +4,15 @@ restart. Each test states its pass criterion.
 What needs only lockstep physics runs on the rig (armrig.Rig: deterministic,
 every frame at its tick, no wall-clock waits); the scripted plant (the
 `plant` fixture) chooses every encoder frame; real time and a plant process
-that restarts run on a Stack."""
+that restarts run on a Stack. Encoder loss in free-running real time, which
+needs the machine to itself: test_safety_realtime_soak.py."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from armhil.client import (GoalWaiter, goal_frame, joint_target_frame, read_counters, read_status,
-                           send_command)
+from armhil.client import GoalWaiter, goal_frame, joint_target_frame, send_command
 from armproto.ticks import TickClock
 from armrig import expect
 from helpers.bus import ANSWER_S, pump
@@ -46,35 +46,6 @@ def test_estop_zero_torque_in_the_next_frame_and_restart_needs_clear_and_enable(
     assert (ack.result, ack.state) == ("ok", "IDLE")
     rig.enable()
     assert rig.wait_goal(rig.goal(1.2, 0.5, 1.4)).status == "reached"
-
-
-def test_five_percent_encoder_loss_is_counted_and_the_goal_still_reached(make_stack):
-    """Pass (real time): no fault; losses counted within 2..10 % of the plant's
-    ticks (counted from the encoder ticks themselves, not the clock); the goal
-    reached within 2 mm. The encoder timeout is raised to 200 ms so that a
-    host stall is not what this test measures (test_faults covers the timeout)."""
-    stack, bus = make_stack(lockstep=False, realtime_sched=True,
-                            plant_extra=["--drop", "0.05", "--fault-seed", "7"],
-                            firmware_extra=["--encoder-timeout-ms", "200"])
-    c0 = read_counters(bus, stack.node, ANSWER_S)
-    clock = TickClock()
-    waiter = GoalWaiter(13)
-    bus.send(goal_frame(stack.node, 13, (1.2, 0.5, 1.4)))
-
-    def until(n, s):
-        waiter.feed(n, s)
-        if n == "ENCODER_FEEDBACK":
-            clock.on_encoder(int(s["ENC_TICK"]))
-        return waiter.final is not None and clock.step is not None and clock.step >= 3000
-    pump(bus, stack.node, until)
-    assert waiter.final.status == "reached" and waiter.final.error_mm <= 2.0
-    c1 = read_counters(bus, stack.node, ANSWER_S)
-    s = read_status(bus, stack.node, ANSWER_S)
-    assert s["state"] == "ENABLED" and s["fault"] == "NONE"
-    lost = c1["encoder_lost"] - c0["encoder_lost"]
-    ticks = clock.step
-    print(f"lost {lost} encoder frames of {ticks} plant ticks")
-    assert 0.02 * ticks <= lost <= 0.10 * ticks
 
 
 def test_replayed_repeated_and_out_of_order_frames_are_rejected_and_counted(plant):
