@@ -7,10 +7,12 @@
 # The VM's whole console (kernel messages too) goes to build/vcan-vm.log, the
 # terminal gets it without the kernel's lines. build/ is the only host directory
 # the guest writes (its .run/ is build/vcan-run/). Slow (TCG), never timed:
-# about 4 minutes here, plus about 1 minute of installs the first time.
+# about 12 minutes here, plus about 1 minute of installs the first time.
 VCAN_TIMEOUT ?= 3600
 VCAN_MEMORY  ?= 4G
 VCAN_CPUS    ?= 2
+# VCAN_STARTUP_TIMEOUT=S: passed into the guest (which gets only what --exec
+# says); its default is scripts/vcan-vm-run.sh's
 
 .PHONY: test-vcan vcan-builds
 # what the guest's steps use besides `all`: its pytest step runs
@@ -26,7 +28,7 @@ test-vcan: vcan-builds
 	{ PATH="$(CURDIR)/$(BIN):$$PATH" timeout -k 30 $(VCAN_TIMEOUT) $(BIN)/vng --disable-kvm --force-9p \
 	    --run "$$kernel" --user root --cpus $(VCAN_CPUS) --memory $(VCAN_MEMORY) --verbose \
 	    --rwdir="$(CURDIR)/$(BUILD)" --rwdir="$(CURDIR)/.run=$(CURDIR)/$(BUILD)/vcan-run" \
-	    --exec 'ARMHIL_IN_VM=1 BIN=$(BIN) BUILD=$(BUILD) scripts/vcan-vm-run.sh' </dev/null; \
+	    --exec 'ARMHIL_IN_VM=1 BIN=$(BIN) BUILD=$(BUILD) $(if $(VCAN_STARTUP_TIMEOUT),VCAN_STARTUP_TIMEOUT=$(VCAN_STARTUP_TIMEOUT) )scripts/vcan-vm-run.sh' </dev/null; \
 	  echo $$? > $(BUILD)/vcan-vm.rc; } 2>&1 | tee $(BUILD)/vcan-vm.log \
 	    | grep --line-buffered -v -E '^\[ *[0-9]+\.[0-9]+\] '; \
 	rc=$$(cat $(BUILD)/vcan-vm.rc 2>/dev/null || echo 1); secs=$$(( $$(date +%s) - t0 )); \

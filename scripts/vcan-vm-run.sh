@@ -25,6 +25,9 @@ BIN=${BIN:-.venv/bin}
 BUILD=${BUILD:-build}
 PYTEST_TIMEOUT=${VCAN_PYTEST_TIMEOUT:-1200}
 DEMO_TIMEOUT=${VCAN_DEMO_TIMEOUT:-2400}
+# armctl run's wait for each start-up step (configs/bus.toml says 60 s, for a
+# real machine; under TCG a CI run once waited more than 60 s for the stack)
+STARTUP_TIMEOUT=${VCAN_STARTUP_TIMEOUT:-900}
 RESULT=$BUILD/vcan-vm-result.txt
 
 if [ "${ARMHIL_IN_VM:-0}" != 1 ]; then
@@ -150,7 +153,7 @@ fi
 t0=$(date +%s)
 say "armctl run in lockstep on vcan0, armctl goal --wait beside it (timeout ${DEMO_TIMEOUT} s)"
 ARMHIL_RUN_ROOT=$BUILD/vcan-run "$BIN/armctl" run --mode lockstep --rtf 0 --viewer none \
-    --rrd "$BUILD/vcan_run.rrd" > "$BUILD/vcan-run.log" 2>&1 &
+    --startup-timeout "$STARTUP_TIMEOUT" --rrd "$BUILD/vcan_run.rrd" > "$BUILD/vcan-run.log" 2>&1 &
 run_pid=$!
 problems=()
 for _ in $(seq 1 "$DEMO_TIMEOUT"); do
@@ -164,6 +167,9 @@ if grep -q '^armhil: running' "$BUILD/vcan-run.log"; then
     grep -q 'reached' "$BUILD/vcan-goal.log" || problems+=("the goal was not reached")
 else
     problems+=("the stack did not come up")
+    for f in "$BUILD"/vcan-run/default/*/plant.log "$BUILD"/vcan-run/default/*/firmware.log; do
+        [ -f "$f" ] && { echo "  | ${f#"$BUILD"/}:"; tail -n 15 "$f" | sed 's/^/  |   /'; }
+    done
 fi
 kill -TERM "$run_pid" 2>/dev/null; wait "$run_pid"
 sed 's/^/  | /' "$BUILD/vcan-run.log" "$BUILD/vcan-goal.log" 2>/dev/null

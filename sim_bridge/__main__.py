@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="lockstep: send the encoder frame again after S wall seconds without answer (0.5)")
     ap.add_argument("--torque-timeout", type=float, default=0.05, metavar="S",
                     help="real time: zero torque after S seconds without torque frames (0.05)")
+    ap.add_argument("--ready-fd", type=int, metavar="FD",
+                    help="write 'ready\\n' to this file descriptor once the plant is built and on the bus "
+                    "(a launcher waits for it)")
     ap.add_argument("--debug", action="store_true", help="show tracebacks")
     faults.add_arguments(ap)
     return ap
@@ -122,6 +125,7 @@ def _run(args) -> int:
           f"duration={'inf' if args.duration is None else f'{args.duration:g}s'}"
           + (" faults=on" if fault_spec.any else ""), flush=True)
     try:
+        _say_ready(args.ready_fd)
         stats = run_bridge(bus, plant, node=node, lockstep=args.lockstep, rtf=args.rtf,
                            duration_s=args.duration,
                            ee_divider=int(rates["plant_ee_divider"]),
@@ -147,6 +151,16 @@ def _run(args) -> int:
         with open(args.stats_json, "w") as f:
             json.dump(stats.as_dict(), f, indent=1)
     return 0
+
+
+def _say_ready(fd: int | None) -> None:
+    """Tell the launcher the slow part (pybullet, the URDF, the bus) is done."""
+    if fd is None:
+        return
+    try:
+        os.write(fd, b"ready\n")
+    finally:
+        os.close(fd)
 
 
 def _lock_memory_if_realtime() -> None:

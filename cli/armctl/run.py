@@ -80,6 +80,9 @@ def add_subparser(subparsers):
     p.add_argument("--firmware", default=None, metavar="PATH",
                    help="the firmware to run: a Linux build of armfw or the Cortex-M4 image "
                    "(default $ARMHIL_FIRMWARE, else build/armfw)")
+    p.add_argument("--startup-timeout", type=finite_float, default=None, metavar="S",
+                   help="how long each start-up step (plant, firmware) may take, s "
+                   "(default startup_timeout_s in configs/bus.toml; an emulated machine needs more)")
     p.add_argument("--allow-real-network", action="store_true")
     add_trace_options(p)
     p.set_defaults(func=_do_run)
@@ -151,6 +154,8 @@ def _do_run(args) -> int:
     check_common(args)
     if not (math.isfinite(args.rtf) and 0 <= args.rtf <= 1000):
         raise ArmhilError(f"RTF must be 0..1000 (0: as fast as it runs), got {args.rtf}")
+    if args.startup_timeout is not None and not 0 < args.startup_timeout <= 86400:
+        raise ArmhilError(f"--startup-timeout must be 0 < S <= 86400 seconds, got {args.startup_timeout:g}")
     name = run_name(args.run_name)
     lockstep = args.mode == "lockstep"
     rtf = None if not lockstep or args.rtf == 0 else args.rtf
@@ -185,7 +190,7 @@ def _do_run(args) -> int:
               f"armhil: firmware {stack.firmware.words()}\n"
               f"armhil: on {bus_words(stack.interface, stack.channel)}, node {stack.node}; "
               f"logs in {shown(session.dir)}", flush=True)
-        stack.start(bus)
+        stack.start(bus, timeout_s=args.startup_timeout)
         if not stack.lockstep:
             for proc, how in stack.scheduling().items():
                 print(f"armhil: {proc} scheduling: {how}"

@@ -41,6 +41,14 @@ def test_bad_input_is_one_line_exit_2(args, needle):
     assert len(lines) == 1 and needle in lines[0], lines
 
 
+@pytest.mark.parametrize("value", ["0", "-5", "1e9"])
+def test_run_refuses_a_startup_timeout_out_of_range(value):
+    r = armctl_here("run", "--startup-timeout", value)
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--startup-timeout must be 0 < S <= 86400" in lines[0], lines
+
+
 def test_malformed_arguments_are_one_clear_line():
     for argv in (["goal", "1.2", "abc", "1.4"], ["goal", "1", "2"], ["goal", "1", "2", "inf"],
                  ["goal", "1", "2", "3", "--node", "99"], ["frobnicate"]):

@@ -129,3 +129,19 @@ def test_the_host_checks_parameters_against_the_firmware_table():
         assert client.param_value_q16(name, lim.max) == round(lim.max * 65536)
         with pytest.raises(ArmhilError):
             client.param_value_q16(name, lim.max + 1.0)
+
+
+def test_startup_timeout_is_read_from_bus_toml():
+    import tomllib
+
+    from armhil.launch.stack import startup_timeout_s
+    with open(config.CONFIG_DIR / "bus.toml", "rb") as f:
+        assert startup_timeout_s() == float(tomllib.load(f)["startup_timeout_s"])
+
+
+@pytest.mark.parametrize("value", [None, "soon", 0, -1, True, 1e6])
+def test_a_bad_startup_timeout_is_refused_with_the_key(monkeypatch, value):
+    from armhil.launch import stack
+    monkeypatch.setattr(stack.config, "bus", lambda: {} if value is None else {"startup_timeout_s": value})
+    with pytest.raises(ArmhilError, match="configs/bus.toml: startup_timeout_s must be"):
+        stack.startup_timeout_s()

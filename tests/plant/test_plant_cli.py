@@ -73,6 +73,31 @@ def test_cli_realtime_stops_cleanly_on_sigterm(bus_factory):
     assert "stopped after" in err
 
 
+def test_ready_fd_says_ready_once_on_the_bus(bus_factory):
+    """A launcher waits on --ready-fd (armhil.launch.Stack.start): the plant
+    writes "ready\\n" once built and on the bus, before its first tick."""
+    r, w = os.pipe()
+    with FakeFirmware(bus_factory()):
+        proc = subprocess.run(plant_cmd(bus_factory, "--lockstep", "--duration", "0.05",
+                                        "--ready-fd", str(w)),
+                              capture_output=True, text=True, timeout=60, pass_fds=(w,))
+    os.close(w)
+    with os.fdopen(r, "rb") as f:
+        said = f.read()
+    assert proc.returncode == 0, proc.stderr
+    assert said == b"ready\n"
+
+
+def test_ready_fd_stays_silent_when_the_plant_cannot_start(bus_factory):
+    r, w = os.pipe()
+    proc = subprocess.run(plant_cmd(bus_factory, "--node", "99", "--ready-fd", str(w)),
+                          capture_output=True, text=True, timeout=60, pass_fds=(w,))
+    os.close(w)
+    with os.fdopen(r, "rb") as f:
+        said = f.read()
+    assert proc.returncode == 2 and said == b"", (proc.returncode, said)
+
+
 @pytest.mark.parametrize("args, needle", [(["--node", "99"], "node"),
                                           (["--duration", "-1"], "duration"),
                                           (["--gui"], "DISPLAY"),

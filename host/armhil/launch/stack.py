@@ -49,6 +49,15 @@ def plant_cmd(interface: str, channel: str, node: int, lockstep: bool,
     return cmd
 
 
+def startup_timeout_s() -> float:
+    """configs/bus.toml startup_timeout_s: how long each start-up step may take."""
+    v = config.bus().get("startup_timeout_s")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= 86400):
+        raise ArmhilError(f"configs/bus.toml: startup_timeout_s must be a number of seconds "
+                          f"0 < S <= 86400, got {v!r}")
+    return float(v)
+
+
 def check_payload(payload: float | None) -> None:
     if payload is not None and not (math.isfinite(payload) and 0.0 <= payload <= 200.0):
         raise ArmhilError(f"payload must be 0..200 kg, got {payload}")
@@ -140,26 +149,35 @@ class Stack:
                               f"firmware ({s['state']}, {s['mode']}): another stack is running; "
                               "stop it, or start this one on another node (NODE=2)")
 
-    def start(self, bus: can.BusABC, timeout_s: float = 60.0, enable: bool = True):
+    def start(self, bus: can.BusABC, timeout_s: float | None = None, enable: bool = True):
         """Start plant and firmware; enable the firmware once it reports IDLE
-        (it holds the pose the plant starts in) and return its status."""
+        (it holds the pose the plant starts in) and return its status. Each
+        step (the plant built and on the bus, the firmware ready, the
+        firmware answering) may take timeout_s (default configs/bus.toml
+        startup_timeout_s)."""
+        if timeout_s is None:
+            timeout_s = startup_timeout_s()
         cpu = self.lockstep_cpu
+        last = None
         try:
             self.children["plant"] = Child.start(
                 "plant", plant_cmd(self.interface, self.channel, self.node, self.lockstep,
                                    self.payload, self.allow, self.rtf) + self.plant_extra,
-                self.log_dir / "plant.log", realtime_sched=self.realtime_sched, cpu=cpu)
+                self.log_dir / "plant.log", ready=True, ready_timeout_s=timeout_s,
+                realtime_sched=self.realtime_sched, cpu=cpu)
             self.children["firmware"] = Child.start(
                 "firmware", self.firmware.command(
                     link_spec(self.interface, self.channel), node=self.node, lockstep=self.lockstep,
                     gains=self.gains, robot=self.robot, rates=self.rates, payload=self.payload,
                     allow_real_network=self.allow, extra=self.firmware_extra),
-                self.log_dir / "firmware.log", ready=True, realtime_sched=self.realtime_sched,
-                cpu=cpu)
+                self.log_dir / "firmware.log", ready=True, ready_timeout_s=timeout_s,
+                realtime_sched=self.realtime_sched, cpu=cpu)
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline:
                 self.check_alive()
                 s = read_status(bus, self.node, timeout_s=0.5)
+                if s:
+                    last = s
                 if s and (s["state"] == "ENABLED" or (s["state"] == "IDLE" and not enable)):
                     return s
                 if s and s["state"] == "IDLE":
@@ -168,8 +186,11 @@ class Stack:
             self.stop()
             raise
         self.stop()
-        raise ArmhilError(f"firmware did not come up within {timeout_s:g} s "
-                          f"(logs in {self.log_dir})")
+        seen = (f"its last status said {last['state']}" if last else
+                f"no FW_STATUS from node {self.node} reached this process")
+        raise ArmhilError(f"the firmware did not come up within {timeout_s:g} s ({seen}; "
+                          f"logs in {self.log_dir}; a slow or emulated machine may need a longer "
+                          "startup_timeout_s in configs/bus.toml or --startup-timeout)")
 
     def check_alive(self) -> None:
         for child in self.children.values():
