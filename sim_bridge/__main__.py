@@ -23,6 +23,7 @@ import threading
 
 from armproto import ArmhilError, config
 from armproto import bus as armbus
+from armproto.ready import say_ready
 
 from . import faults
 
@@ -125,7 +126,7 @@ def _run(args) -> int:
           f"duration={'inf' if args.duration is None else f'{args.duration:g}s'}"
           + (" faults=on" if fault_spec.any else ""), flush=True)
     try:
-        _say_ready(args.ready_fd)
+        say_ready(args.ready_fd)      # pybullet, the URDF and the bus: the slow part is done
         stats = run_bridge(bus, plant, node=node, lockstep=args.lockstep, rtf=args.rtf,
                            duration_s=args.duration,
                            ee_divider=int(rates["plant_ee_divider"]),
@@ -151,16 +152,6 @@ def _run(args) -> int:
         with open(args.stats_json, "w") as f:
             json.dump(stats.as_dict(), f, indent=1)
     return 0
-
-
-def _say_ready(fd: int | None) -> None:
-    """Tell the launcher the slow part (pybullet, the URDF, the bus) is done."""
-    if fd is None:
-        return
-    try:
-        os.write(fd, b"ready\n")
-    finally:
-        os.close(fd)
 
 
 def _lock_memory_if_realtime() -> None:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Sequence
 
 from armproto import ArmhilError
+from armproto.ready import say_ready
 from . import ICOUNT, IMAGE, MACHINE, M4Error
 from .bridge import Bridge, parse_can_spec
 from .image import M4Image, _set_pdeathsig, boot_records, open_slcan, record_value
@@ -45,15 +46,6 @@ def describe(image: str | Path, cmd: Sequence[str]) -> str:
     return (f"armhil.m4: running the Cortex-M4 image {image} under QEMU (machine {MACHINE}, "
             f"-icount {ICOUNT}: one instruction = 1 ns of virtual time, deterministic): "
             + " ".join(cmd))
-
-
-def _write_ready(fd: int | None) -> None:
-    if fd is None:
-        return
-    try:
-        os.write(fd, b"ready\n")
-    finally:
-        os.close(fd)
 
 
 def run(args, options: list[str]) -> int:
@@ -90,7 +82,7 @@ def run(args, options: list[str]) -> int:
             print(f"armhil.m4: node {node}, {'lockstep' if lockstep else 'real time'} at {rate} Hz, "
                   f"on {args.can}; configuration CRC-32 {image.crc32:08X} matches armfw's",
                   file=sys.stderr, flush=True)
-        _write_ready(args.ready_fd)
+        say_ready(args.ready_fd)
         while not stop.wait(0.2):
             if not image.alive():
                 raise M4Error(f"QEMU exited ({image.proc.returncode})")
