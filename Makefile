@@ -29,6 +29,11 @@
 #   mk/soak.mk      soak-long (make run's stack for hours at a high real-time
 #                   factor, checked at the end; not in make test)
 PY       ?= python3
+# Builds run one job per core unless -j was given (a fresh clone's builds
+# took 52 s serially, 23 s with -j2, on this 2-core machine).
+ifeq (,$(filter -j%,$(MAKEFLAGS)))
+MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 1)
+endif
 VENV     := .venv
 BIN      := $(VENV)/bin
 BUILD    := build
@@ -71,9 +76,17 @@ SPLIT_OPTS = $(if $(MAX_BAG_DURATION),--max-bag-duration $(MAX_BAG_DURATION)) \
 all: venv firmware
 
 venv: $(STAMP)
+# uv installs the pinned packages in ~10 s where pip takes ~70 s here (pip
+# fetches one at a time and byte-compiles all of ray); pip is the fallback
+# where uv cannot be had or cannot reach the index (uv does not read pip.conf).
+UV_VERSION ?= 0.13.15
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'
+	@echo "venv: installing the pinned packages into $(VENV)"
+	@if $(BIN)/python -m pip install -q --disable-pip-version-check uv==$(UV_VERSION) && \
+	    $(BIN)/python -m uv pip install -q --python $(BIN)/python -e '.[test]'; then :; else \
+	    echo "venv: uv could not install them; pip instead (slower)"; \
+	    $(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'; fi
 	@touch $@
 
 firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so $(BUILD)/libarmfw_inproc.so $(BUILD)/libbusmodel.so

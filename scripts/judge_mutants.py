@@ -27,6 +27,7 @@ import re
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -112,14 +113,19 @@ def changed_line(m: Mutant) -> str:
 
 
 def run_tests(tests, pythonpath: Path | None) -> subprocess.CompletedProcess:
+    """pytest on tests in a process of its own (its own --basetemp: several
+    run at once), the mutated copy first on the path."""
+    import tempfile
+
     env = dict(os.environ)
     env.pop("PYTEST_XDIST_WORKER", None)
     env["COLUMNS"] = "400"
     if pythonpath is not None:
         env["PYTHONPATH"] = os.pathsep.join(p for p in (str(pythonpath), env.get("PYTHONPATH")) if p)
-    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-rf", "-p", "no:cacheprovider",
-                           "-p", "no:xdist", *tests], capture_output=True, text=True, cwd=ROOT,
-                          env=env, timeout=1800)
+    with tempfile.TemporaryDirectory(prefix="judge-mutant-") as tmp:
+        return subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-rf", "-p", "no:cacheprovider",
+                               "-p", "no:xdist", "--basetemp", str(Path(tmp) / "t"), *tests],
+                              capture_output=True, text=True, cwd=ROOT, env=env, timeout=1800)
 
 
 def verdict(rc: int, out: str) -> tuple[str, str]:
@@ -142,7 +148,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="scripts/judge_mutants.py", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("names", nargs="*", help="mutants to run (default: every tests/mutants/judges/*.sed)")
+    ap.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1,
+                    help="mutants judged at once (default: one per core)")
     args = ap.parse_args(argv)
+    if args.jobs < 1:
+        ap.error(f"--jobs must be >= 1, got {args.jobs}")
     files = sorted(MUTANTS.glob("*.sed"))
     if args.names:
         known = {f.stem: f for f in files}
@@ -159,24 +169,28 @@ def main(argv=None) -> int:
     except MutantError as e:
         print(f"judge_mutants: {e}", file=sys.stderr)
         return 2
-    for tests in sorted({m.tests for m in mutants}):
-        r = run_tests(tests, None)
-        if r.returncode != 0:
-            print(f"judge_mutants: the tests fail on the tree as it is ({' '.join(tests)}): fix that "
-                  f"first\n{r.stdout[-3000:]}{r.stderr[-2000:]}", file=sys.stderr)
-            return 2
     caught = 0
     bad = []
-    for m in mutants:
-        r = run_tests(m.tests, m.copied)
-        what, detail = verdict(r.returncode, r.stdout + r.stderr)
-        line = f"judge mutant {m.name} ({m.target}: {changed_line(m)}): "
-        if what == "caught":
-            caught += 1
-            print(line + f"caught by {detail}", flush=True)
-        else:
-            bad.append(m.name)
-            print(line + ("SURVIVED: every test passed" if what == "survived" else detail), flush=True)
+    # one pytest per core at once (a local pool of threads, each waiting on
+    # its pytest process); the lines in the mutants' order
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        sets = sorted({m.tests for m in mutants})
+        for tests, r in zip(sets, pool.map(lambda t: run_tests(t, None), sets)):
+            if r.returncode != 0:
+                print(f"judge_mutants: the tests fail on the tree as it is ({' '.join(tests)}): fix that "
+                      f"first\n{r.stdout[-3000:]}{r.stderr[-2000:]}", file=sys.stderr)
+                return 2
+        runs = [pool.submit(run_tests, m.tests, m.copied) for m in mutants]
+        for m, fut in zip(mutants, runs):
+            r = fut.result()
+            what, detail = verdict(r.returncode, r.stdout + r.stderr)
+            line = f"judge mutant {m.name} ({m.target}: {changed_line(m)}): "
+            if what == "caught":
+                caught += 1
+                print(line + f"caught by {detail}", flush=True)
+            else:
+                bad.append(m.name)
+                print(line + ("SURVIVED: every test passed" if what == "survived" else detail), flush=True)
     print(f"judge mutants: {caught} of {len(mutants)} caught"
           + (f"; not caught: {', '.join(bad)}" if bad else ""))
     return 0 if not bad else 1

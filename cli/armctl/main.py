@@ -77,7 +77,11 @@ def main(argv=None) -> int:
         # traceback. (Not when called as a function: the caller's process.)
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     argv = bus_options_last(list(sys.argv[1:] if argv is None else argv))
-    parser = build_parser()
+    try:
+        parser = build_parser()       # its help texts read limits from the firmware core's build
+    except ArmhilError as e:
+        print(f"armctl: error: {e}", file=sys.stderr)
+        return e.exit_code
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

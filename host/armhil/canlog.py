@@ -29,7 +29,7 @@ from pathlib import Path
 import can
 from can.io.logger import BaseRotatingLogger
 
-from armproto import ArmhilError
+from armproto import ArmhilError, enable_mf4
 from armproto.dbc import NODE_MASK, db
 
 #: Suffixes python-can reads and writes whose contents armhil has checked
@@ -45,7 +45,7 @@ def check_suffix(path: str | Path) -> Path:
                           f"(use one of {', '.join(FORMATS)})")
     if suffix.lower() == ".mf4":
         try:
-            import asammdf  # noqa: F401
+            enable_mf4()
         except ImportError:
             raise ArmhilError(".mf4 logs need the asammdf package (pip install asammdf)") from None
     return p

@@ -17,6 +17,8 @@ It sits above the host library (armhil) and the plant (sim_bridge), which
 never import it; the tuning layer and armctl use it.
 """
 
+import armproto  # noqa: F401  (first: how it imports python-can)
+
 from .record import Recording, Truth
 from .rig import Ack, Event, Goal, Rig, RigError
 

@@ -38,3 +38,20 @@ def test_every_format_round_trips_armhil_frames(suffix, tmp_path):
     # Some formats keep times relative to the first frame: the spacing is what replay uses.
     rel = lambda ms: np.asarray([m.timestamp for m in ms]) - ms[0].timestamp  # noqa: E731
     np.testing.assert_allclose(rel(back), rel(sent), rtol=0, atol=2e-6)
+
+
+def test_a_process_starts_without_asammdf_and_still_writes_and_reads_mf4(tmp_path):
+    """armproto imports python-can as if asammdf were absent (0.6 s of every
+    process's start); naming a .mf4 log loads it (armproto.enable_mf4)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, armctl.main, can, armhil.canlog as c\n"
+            "assert 'asammdf' not in sys.modules and 'pandas' not in sys.modules, 'loaded at start-up'\n"
+            "from armproto.dbc import encode\n"
+            f"w = c.CanLog({str(tmp_path / 'x.mf4')!r})\n"
+            "w.on_message_received(encode('COMMAND', 3, CMD_CODE=1, CMD_SEQ=7)); w.stop()\n"
+            f"print(len(list(c.read_log({str(tmp_path / 'x.mf4')!r}))))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["1"]
