@@ -161,6 +161,7 @@ class LongRun:
         self.t0 = None
         self.summary: dict = {}
         self.node = 1
+        self.drops_last: int | None = None
 
     # ---- start / stop ---------------------------------------------------
 
@@ -190,6 +191,8 @@ class LongRun:
         if self.bus is not None:
             self.bus.shutdown()
             self.bus = None
+        # the drops as the run ends, or as last sampled when it ended on its own
+        self.drops_at_end = self.drops_last
         if self.proc is not None and self.proc.poll() is None:
             self.drops_at_end = socket_drops(self.proc.pid)
             self.proc.send_signal(signal.SIGTERM)
@@ -257,6 +260,8 @@ class LongRun:
             if who == "tracer":
                 self.tracer_peaks[pid] = max(self.tracer_peaks.get(pid, 0), r)
             self.samples[who].append((t, r))
+        if self.alive():          # kept: armctl run may end before stop() reads it
+            self.drops_last = socket_drops(self.proc.pid)
 
     def manifest(self, which: str = "rrd") -> dict | None:
         path = (self.rrd if which == "rrd" else self.canlog)

@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -158,7 +159,12 @@ def verdicts(run: LongRun, outcome: dict, events: Events, skip: float) -> dict:
 
 def markdown(rep: dict) -> str:
     m, d, f = rep["memory"], rep["disk"], rep["frames"]
-    lines = [f"# make soak-long: {'PASS' if rep['ok'] else 'FAIL'}", "",
+    verdict = "PASS" if rep["ok"] else "FAIL"
+    if not rep.get("complete", True):
+        verdict = (f"STOPPED after {rep['sim_hours']} of {rep['sim_hours_asked']:g} simulated hours"
+                   + (f" ({rep['stopped_by']})" if rep.get("stopped_by") else "")
+                   + ": no verdict on the whole run; the checks below hold for what it made")
+    lines = [f"# make soak-long: {verdict}", "",
              f"{rep['sim_hours']} simulated hours in {rep['wall_s']} s wall "
              f"(RTF asked {rep['rtf_asked']:g}, achieved {rep['rtf_achieved']}); `{rep['command']}`", "",
              f"- faults: {'ok' if rep['faults']['ok'] else 'FAIL'} (armctl run: {rep['faults']['summary']})",
@@ -203,10 +209,21 @@ def main(argv=None) -> int:
     events = Events(args.estop_every, float(config.gains("default")["p"][0]))
     run = LongRun(logs, rtf=args.rtf, name="soak-long", canlog=True,
                   extra=["--max-bag-duration", f"{args.segment_s:g}", "--keep", "all"])
+    # Ctrl-C or SIGTERM: stop driving, stop the run, and still report the
+    # hours it made (as a stopped run, not a pass). Installed here, not left
+    # to Python: a soak started in the background has SIGINT ignored.
+    asked_stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda n, _f: asked_stop.append(signal.Signals(n).name))
     t0 = time.monotonic()
     with run:
-        outcome = drive(run, args.sim_hours * 3600, args.max_wall_s, goals, on_cycle=events)
+        outcome = drive(run, args.sim_hours * 3600, args.max_wall_s, goals, on_cycle=events,
+                        stopping=lambda: bool(asked_stop))
     rep = verdicts(run, outcome, events, args.skip)
+    rep["sim_hours_asked"] = args.sim_hours
+    rep["stopped_by"] = asked_stop[0] if asked_stop else None
+    rep["complete"] = bool(rep["sim_hours"]) and rep["sim_hours"] >= args.sim_hours * 0.999
+    rep["ok"] = rep["ok"] and rep["complete"]
     rep["driver_wall_s"] = round(time.monotonic() - t0, 1)
     rep["finished"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     (logs / "report.json").write_text(json.dumps(rep, indent=1) + "\n")

@@ -4,11 +4,15 @@
 # fault it did not ask for, no frame lost, every segment verified, each
 # process's RSS and the disk per simulated hour). Not part of make test or
 # make test-soak: it takes hours (docs/benchmarks.md, "make soak-long").
-#   make soak-long [SOAK_HOURS=8] [SOAK_RTF=0] [SOAK_SEGMENT=600] [SOAK_ARGS=...]
-# SOAK_RTF=0 paces nothing: lockstep as fast as the loop runs. The report:
-# build/soak-long/STAMP/report.md (and .json), the recording beside it.
+#   make soak-long [SOAK_HOURS=8] [SOAK_RTF=4] [SOAK_SEGMENT=600] [SOAK_ARGS=...]
+# SOAK_RTF paces lockstep (8 simulated hours in 2 h at 4); 0 paces nothing,
+# as fast as the loop runs. Paced by default because "no frame lost" holds at
+# a rate the tracer and the host keep up with: unpaced under load here they
+# fell behind and the host's socket dropped 0.4 % of the frames (docs/
+# benchmarks.md). Ctrl-C stops it with a report of the hours it made. The
+# report: build/soak-long/STAMP/report.md (and .json), the recording beside it.
 SOAK_HOURS   ?= 8
-SOAK_RTF     ?= 0
+SOAK_RTF     ?= 4
 SOAK_SEGMENT ?= 600
 SOAK_ARGS    ?=
 
