@@ -3,7 +3,8 @@
 # dbc/arm.dbc by cantools, the firmware built.
 #
 # Plain `make` builds the product only: the venv (armctl), the generated
-# sources, build/armfw and build/libfwcore.so (`armctl kin` loads it).
+# sources, build/armfw and build/libfwcore.so (`armctl kin` loads it), the
+# Python packages byte-compiled.
 # `make test` (and test-fast, test-soak: the tiers, mk/test.mk) builds
 # everything the tests need first (`make test-builds`), then runs pytest; no
 # test runs make itself. The rest lives in mk/, one file per purpose,
@@ -72,21 +73,37 @@ TRACE_OPTS = --viewer $(VIEWER) $(if $(CONNECT),--connect $(CONNECT)) $(if $(CAN
 SPLIT_OPTS = $(if $(MAX_BAG_DURATION),--max-bag-duration $(MAX_BAG_DURATION)) \
              $(if $(MAX_BAG_SIZE),--max-bag-size $(MAX_BAG_SIZE)) $(if $(KEEP),--keep $(KEEP))
 
-.PHONY: all venv firmware run demo clean
-all: venv firmware
+.PHONY: all venv firmware pyc run demo clean
+all: venv firmware pyc
 
 venv: $(STAMP)
-# uv installs the pinned packages in ~10 s where pip takes ~70 s here (pip
-# fetches one at a time and byte-compiles all of ray); pip is the fallback
-# where uv cannot be had or cannot reach the index (uv does not read pip.conf).
+# uv installs the pinned packages in ~30 s where pip takes ~70 s here (pip
+# fetches one at a time); pip is the fallback where uv cannot be had or
+# cannot reach the index (uv does not read pip.conf). --compile-bytecode as
+# pip does: with PYTHONDONTWRITEBYTECODE set (it is, on this machine) nothing
+# else ever writes the .pyc files, and every process would compile numpy,
+# python-can, cantools and rerun from source (5.6 s against 1.7 s to import
+# them; make test's pytest 404 s against 311 s).
 UV_VERSION ?= 0.13.15
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	@echo "venv: installing the pinned packages into $(VENV)"
 	@if $(BIN)/python -m pip install -q --disable-pip-version-check uv==$(UV_VERSION) && \
-	    $(BIN)/python -m uv pip install -q --python $(BIN)/python -e '.[test]'; then :; else \
+	    $(BIN)/python -m uv pip install -q --compile-bytecode --python $(BIN)/python -e '.[test]'; then :; else \
 	    echo "venv: uv could not install them; pip instead (slower)"; \
 	    $(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'; fi
+	@touch $@
+
+# The project's own modules byte-compiled (compileall; the .pyc files go in
+# __pycache__, ignored by git), once per change: with PYTHONDONTWRITEBYTECODE
+# set, as on this machine, Python never writes them itself, and each of make
+# test's processes would compile what it imports from source again (0.2-0.3 s
+# each).
+PY_PKGS := protocol host sim_bridge rig tuning cli
+pyc: $(BUILD)/pyc.stamp
+$(BUILD)/pyc.stamp: $(shell find $(PY_PKGS) -name '*.py') | $(STAMP)
+	@mkdir -p $(@D)
+	@$(BIN)/python -m compileall -q -j 0 $(PY_PKGS) >/dev/null
 	@touch $@
 
 firmware: $(BUILD)/armfw $(BUILD)/libfwcore.so $(BUILD)/libarmfw_inproc.so $(BUILD)/libbusmodel.so
