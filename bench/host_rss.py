@@ -37,23 +37,25 @@ def drive(run: LongRun, sim_target_s: float, max_wall_s: float, goals, on_cycle=
     user's Ctrl-C). on_cycle(run, k) runs after each round of the path (the
     soak's gain changes and e-stops). A goal whose answer the run's end cut
     off is counted as cut_short, not unanswered."""
+    def going() -> bool:
+        return run.alive() and not stopping()
+
     k = gid = 0
     outcome = {"sent": 0, "reached": 0, "rejected": 0, "aborted": 0, "unanswered": 0, "cut_short": 0}
     next_sample = 0.0
-    while (run.alive() and not stopping() and run.sim_s() < sim_target_s
-           and time.monotonic() - run.t0 < max_wall_s):
+    while going() and run.sim_s() < sim_target_s and time.monotonic() - run.t0 < max_wall_s:
         gid = gid % 250 + 1
         run.goal(gid, goals[k % len(goals)])
         outcome["sent"] += 1
         deadline = time.monotonic() + 60
         got = None
-        while got is None and time.monotonic() < deadline and run.alive() and not stopping():
+        while got is None and time.monotonic() < deadline and going():
             if time.monotonic() >= next_sample:
                 run.sample()
                 next_sample = time.monotonic() + 1.0
             got = run.wait_line(rf"\bgoal {gid}: (reached|rejected|aborted)", 0.5)
         if got is None:
-            outcome["unanswered" if run.alive() and not stopping() else "cut_short"] += 1
+            outcome["unanswered" if going() else "cut_short"] += 1
         else:
             for word in ("reached", "rejected", "aborted"):
                 if f"goal {gid}: {word}" in got:

@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -210,18 +209,16 @@ def main(argv=None) -> int:
     run = LongRun(logs, rtf=args.rtf, name="soak-long", canlog=True,
                   extra=["--max-bag-duration", f"{args.segment_s:g}", "--keep", "all"])
     # Ctrl-C or SIGTERM: stop driving, stop the run, and still report the
-    # hours it made (as a stopped run, not a pass). Installed here, not left
-    # to Python: a soak started in the background has SIGINT ignored.
-    asked_stop = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda n, _f: asked_stop.append(signal.Signals(n).name))
+    # hours it made (as a stopped run, not a pass)
+    from armctl.common import stop_on_signals
+    stop = stop_on_signals()
     t0 = time.monotonic()
     with run:
         outcome = drive(run, args.sim_hours * 3600, args.max_wall_s, goals, on_cycle=events,
-                        stopping=lambda: bool(asked_stop))
+                        stopping=lambda: stop["now"])
     rep = verdicts(run, outcome, events, args.skip)
     rep["sim_hours_asked"] = args.sim_hours
-    rep["stopped_by"] = asked_stop[0] if asked_stop else None
+    rep["stopped_by"] = stop["by"]
     rep["complete"] = bool(rep["sim_hours"]) and rep["sim_hours"] >= args.sim_hours * 0.999
     rep["ok"] = rep["ok"] and rep["complete"]
     rep["driver_wall_s"] = round(time.monotonic() - t0, 1)

@@ -183,15 +183,16 @@ def open_bus(args, streams: bool = True):
 
 
 def stop_on_signals() -> dict:
-    """{"now": False}, set True by Ctrl-C or SIGTERM from now on, for a loop
-    that checks it. Handlers of its own, not Python's KeyboardInterrupt: a
+    """{"now": False, "by": None}, set to True and the signal's name
+    ("SIGINT", "SIGTERM") by Ctrl-C or SIGTERM from now on, for a loop that
+    checks it. Handlers of its own, not Python's KeyboardInterrupt: a
     script's background job starts with SIGINT ignored, and Python then
     leaves it ignored."""
     import signal
 
-    stop = {"now": False}
+    stop = {"now": False, "by": None}
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.update(now=True))
+        signal.signal(sig, lambda n, _f: stop.update(now=True, by=stop["by"] or signal.Signals(n).name))
     return stop
 
 
