@@ -293,8 +293,8 @@ static void check(const fw_ctrl_cfg_t *cfg, const fw_ctrl_t *b, const fw_ctrl_t 
               "state %d without any encoder frame", c->state);
     TH_CHECK(!c->goal_active || c->state == FW_STATE_ENABLED, "goal active in state %d",
               c->state);
-    TH_CHECK(c->line == false || c->state == FW_STATE_ENABLED || b->line == c->line,
-              "line move started outside ENABLED");
+    TH_CHECK(!c->line || c->state == FW_STATE_ENABLED, "a line move in state %d (was %d)",
+              c->state, b->state);
 
     /* counters: at most one rejection per frame, and one more when a control
      * step (an encoder frame's in lockstep, a tick's in real time) ends a

@@ -169,6 +169,11 @@ def ctrl_programs(db) -> dict[str, bytes]:
         "4gVBAAAAaOXbXfRmopnZoQBD4gVBAAAAaGZymdmhABwADw/gLrgJsDYPDw8PDw8PDw8PDw8PDw8PDw8PDw8PDw/q")
     out["line_refused_in_tick_2"] = base64.b64decode(
         "gkBBAAAAaGaimdmhAEIAgAIALACgMkEBAIACAAwAoN/bQpoZ0MyAZgY839s=")
+    # Found by make fuzz (60 s, CI, 2026-12-24): a line goal whose check ends
+    # in the step whose limit check faults: ACCEPTED, then ABORTED by the
+    # fault, and the line flag stayed set in FAULT (ctrl.c's enter() now
+    # ends the move; the harness checks a line only ever runs in ENABLED)
+    out["line_accepted_then_faulted"] = base64.b64decode("gy//oQBDmDoAAKlVBxT/")
     return out
 
 

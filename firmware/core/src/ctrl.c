@@ -97,6 +97,14 @@ void fw_ctrl_enter(const fw_ctrl_cfg_t *cfg, fw_ctrl_t *c, fw_state_t s, fw_outb
     const uint8_t why = s == FW_STATE_FAULT ? FW_REASON_FAULT : FW_REASON_WRONG_STATE;
     fw_motion_stop_line_check(cfg, c, out, why);
     fw_motion_end_goal(cfg, c, out, FW_GOAL_ABORTED, why);
+    /* the move stops with its goal: a line's trajectory runs in its path
+     * parameter, which must not outlive it (a line whose check ended in
+     * the step that faulted started there, fuzz/corpus's
+     * line_accepted_then_faulted) */
+    if (c->line) {
+        c->line = false;
+        fw_traj_start(&c->traj, c->q_sp_rad_q28, c->q_sp_rad_q28, 0);
+    }
     /* a lockstep resend of this tick must not replay the torque from
      * before the stop */
     c->tau_nm_q16[0] = c->tau_nm_q16[1] = c->tau_nm_q16[2] = 0;
