@@ -12,7 +12,8 @@
 #                    SOAK_MARK="soak and not nightly" leaves out the longest
 #   make test-search the property tests (Hypothesis) as a random search: new
 #                    seeds every run, what it finds kept in build/hypothesis
-#                    (nightly; make test runs the same fixed examples each time)
+#                    (.ci/nightly; .ci/run passes --hypothesis-seed=1 for
+#                    the same search every run; make test runs fixed examples)
 # Each prints its wall time. PYTEST_ARGS adds pytest options (a path, -k,
 # -x); TEST_XDIST / FAST_XDIST set pytest-xdist's workers (why -n 2: below).
 #
