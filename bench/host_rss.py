@@ -31,18 +31,20 @@ from longrun import ROOT, LongRun, growth
 
 
 def drive(run: LongRun, sim_target_s: float, max_wall_s: float, goals, on_cycle=None,
-          stopping=lambda: False) -> dict:
+          stopping=lambda: False, on_progress=None, progress_s: float = 60.0) -> dict:
     """Goals one after another until sim_target_s of simulated time (or
     max_wall_s of wall time, or the run stopping, or stopping() true: the
     user's Ctrl-C). on_cycle(run, k) runs after each round of the path (the
-    soak's gain changes and e-stops). A goal whose answer the run's end cut
-    off is counted as cut_short, not unanswered."""
+    soak's gain changes and e-stops); on_progress(run, outcome), if given,
+    every progress_s of wall time, after a sample. A goal whose answer the
+    run's end cut off is counted as cut_short, not unanswered."""
     def going() -> bool:
         return run.alive() and not stopping()
 
     k = gid = 0
     outcome = {"sent": 0, "reached": 0, "rejected": 0, "aborted": 0, "unanswered": 0, "cut_short": 0}
     next_sample = 0.0
+    next_progress = time.monotonic() + progress_s
     while going() and run.sim_s() < sim_target_s and time.monotonic() - run.t0 < max_wall_s:
         gid = gid % 250 + 1
         run.goal(gid, goals[k % len(goals)])
@@ -53,6 +55,9 @@ def drive(run: LongRun, sim_target_s: float, max_wall_s: float, goals, on_cycle=
             if time.monotonic() >= next_sample:
                 run.sample()
                 next_sample = time.monotonic() + 1.0
+                if on_progress is not None and time.monotonic() >= next_progress:
+                    on_progress(run, outcome)
+                    next_progress = time.monotonic() + progress_s
             got = run.wait_line(rf"\bgoal {gid}: (reached|rejected|aborted)", 0.5)
         if got is None:
             outcome["unanswered" if going() else "cut_short"] += 1

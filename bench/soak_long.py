@@ -76,6 +76,21 @@ class Events:
                 self.seen["enables"] += 1
 
 
+def progress_line(sim_s: float, target_s: float, wall_s: float, outcome: dict,
+                  host_kb: int | None, drops: int | None) -> str:
+    """One line of how far the soak is: simulated hours, the rate, the goals
+    answered, the host's RSS, the socket's drops, and the wall time to go at
+    the rate so far."""
+    rtf = sim_s / wall_s if wall_s > 0 else 0.0
+    answered = sum(outcome[k] for k in ("reached", "rejected", "aborted"))
+    left = (target_s - sim_s) / rtf if rtf > 0 else None
+    eta = "?" if left is None else f"{int(max(left, 0)) // 3600} h {int(max(left, 0)) % 3600 // 60:02d} min"
+    host = "?" if host_kb is None else f"{host_kb / 1024:.1f} MB"
+    return (f"soak-long: {sim_s / 3600:.2f} of {target_s / 3600:g} simulated hours (RTF {rtf:.2f}), "
+            f"{answered} goals answered, {outcome['unanswered']} unanswered, host {host}, "
+            f"socket drops {'?' if drops is None else drops}; about {eta} to go")
+
+
 def read_back_canlog(canlog: Path) -> dict:
     """Each CAN log segment's frames as python-can reads them, against the manifest."""
     import can
@@ -94,7 +109,8 @@ def read_back_canlog(canlog: Path) -> dict:
     return out
 
 
-def verdicts(run: LongRun, outcome: dict, events: Events, skip: float) -> dict:
+def verdicts(run: LongRun, outcome: dict, events: Events, skip: float,
+             host_target_kb_per_h: float = HOST_TARGET_KB_PER_H) -> dict:
     sim = run.summary.get("sim_s") or run.sim_s()
     wall = run.summary.get("wall_s")
     hours = sim / 3600 if sim else None
@@ -139,8 +155,8 @@ def verdicts(run: LongRun, outcome: dict, events: Events, skip: float) -> dict:
     host = mem.get("host", {})
     worst = max((host.get(k) for k in ("slope_kb_per_h", "trough_kb_per_h", "net_kb_per_h")
                  if host.get(k) is not None), default=None)
-    mem["ok"] = worst is not None and worst <= HOST_TARGET_KB_PER_H
-    mem["host_target_kb_per_h"] = HOST_TARGET_KB_PER_H
+    mem["ok"] = worst is not None and worst <= host_target_kb_per_h
+    mem["host_target_kb_per_h"] = host_target_kb_per_h
     rep["memory"] = mem
 
     def set_bytes(p):
@@ -199,6 +215,11 @@ def main(argv=None) -> int:
     ap.add_argument("--max-wall-s", type=float, default=48 * 3600.0)
     ap.add_argument("--logs", default=str(ROOT / "build" / "soak-long"))
     ap.add_argument("--delete-recording", action="store_true")
+    ap.add_argument("--host-target-kb-per-h", type=float, default=HOST_TARGET_KB_PER_H,
+                    help="the host's RSS growth allowed per simulated hour (default: the issue's "
+                         "2 MB; a run of minutes grows faster: its start-up is most of it)")
+    ap.add_argument("--progress-s", type=float, default=60.0,
+                    help="a line of progress on stderr every this many wall seconds (0: none)")
     args = ap.parse_args(argv)
     from armhil.geometry import read_goals
     from armproto import config
@@ -213,10 +234,22 @@ def main(argv=None) -> int:
     from armctl.common import stop_on_signals
     stop = stop_on_signals()
     t0 = time.monotonic()
+    def progress(run: LongRun, outcome: dict) -> None:
+        host = run.samples["host"]
+        print(progress_line(run.sim_s(), args.sim_hours * 3600, time.monotonic() - run.t0, outcome,
+                            host[-1][1] if host else None, run.drops_last),
+              file=sys.stderr, flush=True)
+
+    print(f"soak-long: {args.sim_hours:g} simulated hours at RTF {args.rtf:g} "
+          f"({'unpaced' if not args.rtf else f'about {args.sim_hours / args.rtf:.1f} h'}); "
+          f"report and recording in {logs}; Ctrl-C stops it with a report", file=sys.stderr,
+          flush=True)
     with run:
         outcome = drive(run, args.sim_hours * 3600, args.max_wall_s, goals, on_cycle=events,
-                        stopping=lambda: stop["now"])
-    rep = verdicts(run, outcome, events, args.skip)
+                        stopping=lambda: stop["now"],
+                        on_progress=progress if args.progress_s > 0 else None,
+                        progress_s=args.progress_s or 60.0)
+    rep = verdicts(run, outcome, events, args.skip, args.host_target_kb_per_h)
     rep["sim_hours_asked"] = args.sim_hours
     rep["stopped_by"] = stop["by"]
     rep["complete"] = bool(rep["sim_hours"]) and rep["sim_hours"] >= args.sim_hours * 0.999

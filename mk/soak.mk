@@ -8,7 +8,9 @@
 # SOAK_RTF paces lockstep (8 simulated hours in 2 h at 4); 0 paces nothing,
 # as fast as the loop runs. Paced by default because "no frame lost" holds at
 # a rate the tracer and the host keep up with: unpaced under load here they
-# fell behind and lost frames (docs/benchmarks.md, "make soak-long"). Ctrl-C stops it with a report of the hours it made. The
+# fell behind and lost frames (docs/benchmarks.md, "make soak-long"). A line
+# of progress a minute on stderr; Ctrl-C stops it with a report of the hours
+# it made. The
 # report: build/soak-long/STAMP/report.md (and .json), the recording beside it.
 SOAK_HOURS   ?= 8
 SOAK_RTF     ?= 4
