@@ -17,7 +17,7 @@
 #     the guest's pytest step: tests/port/test_can_link.py -k socketcan passes
 #     on the host (the vcan0 round trip skips there; the VM runs it).
 # The clone's venv is this checkout's .venv (the packages are the same, and a
-# second one would cost minutes of pip): its stamp is made no older than the
+# second one would cost half a minute of uv per target): its stamp is made no older than the
 # clone's pyproject.toml so that make does not reinstall it into the clone.
 set -eu
 root=$(cd "$(dirname "$0")/.." && pwd)

@@ -1185,6 +1185,17 @@ class _Walk:
             int(x["GS_STATUS"]) == _GS["accepted"] or
             (int(x["GS_STATUS"]) == _GS["rejected"] and int(x["GS_REASON"]) not in stop)))
 
+    def refuse_goal(self, tick, i, take, gid: int, words: str, cause: str, reason: int,
+                    why: str) -> None:
+        """A goal the firmware must refuse in its own tick: counted under
+        cause, and its answer in this block REJECTED with reason."""
+        self.cnt[cause] += 1
+        a = self.goal_answer(tick, i, take, gid, words)
+        if a is None:
+            self.missing(tick, f"{words}: no GOAL_STATUS in this tick", i)
+        else:
+            self.refused(tick, i, a, words, reason, why)
+
     def refused(self, tick, i, a, words, reason: int | None, why: str) -> None:
         """The answer a must be REJECTED with `reason` (None: any kinematic reason)."""
         s = a[3]
@@ -1299,20 +1310,12 @@ class _Walk:
         xyz = (float(s["GOAL_X"]), float(s["GOAL_Y"]), float(s["GOAL_Z"]))
         words = f"CART_GOAL {gid} {[round(v, 4) for v in xyz]}"
         if self.state != "ENABLED":
-            self.cnt["wrong_state"] += 1
-            a = self.goal_answer(tick, i, take, gid, words)
-            if a is None:
-                self.missing(tick, f"{words}: no GOAL_STATUS in this tick", i)
-            else:
-                self.refused(tick, i, a, words, _REASON["wrong_state"], f"in {self.state}")
+            self.refuse_goal(tick, i, take, gid, words,
+                             "wrong_state", _REASON["wrong_state"], f"in {self.state}")
             return
         if branch not in _BRANCHES.values():
-            self.cnt["bad_value"] += 1
-            a = self.goal_answer(tick, i, take, gid, words)
-            if a is None:
-                self.missing(tick, f"{words}: no GOAL_STATUS in this tick", i)
-            else:
-                self.refused(tick, i, a, words, _REASON["bad_value"], f"with branch code {branch}")
+            self.refuse_goal(tick, i, take, gid, words,
+                             "bad_value", _REASON["bad_value"], f"with branch code {branch}")
             return
         line = int(s.get("GOAL_LINE", 0)) == 1
         # an accepted goal first ends the one under way (ABORTED, superseded)
@@ -1354,32 +1357,20 @@ class _Walk:
         words = f"JOINT_TARGET {mode_name} seq {seq}"
         stream = mode == _JT_MODE["stream"]
         if self.state != "ENABLED":
-            self.cnt["wrong_state"] += 1
-            a = self.goal_answer(tick, i, take, gid, words)
-            if a is None:
-                self.missing(tick, f"{words}: no GOAL_STATUS in this tick", i)
-            else:
-                self.refused(tick, i, a, words, _REASON["wrong_state"], f"in {self.state}")
+            self.refuse_goal(tick, i, take, gid, words,
+                             "wrong_state", _REASON["wrong_state"], f"in {self.state}")
             return
         if mode not in _JT_MODE.values():
-            self.cnt["bad_value"] += 1
-            a = self.goal_answer(tick, i, take, gid, words)
-            if a is None:
-                self.missing(tick, f"{words}: no GOAL_STATUS in this tick", i)
-            else:
-                self.refused(tick, i, a, words, _REASON["bad_value"], "with an unknown mode")
+            self.refuse_goal(tick, i, take, gid, words,
+                             "bad_value", _REASON["bad_value"], "with an unknown mode")
             return
         lim = self.lim
         out = [q28[j] < lim.q_min_q28[j] or q28[j] > lim.q_max_q28[j] for j in range(3)]
         near = [min(abs(q28[j] - lim.q_min_q28[j]), abs(q28[j] - lim.q_max_q28[j])) <= 2 * _Q28_PER_WIRE
                 for j in range(3)]
         if any(o and not n for o, n in zip(out, near)):
-            self.cnt["bad_value"] += 1
-            a = self.goal_answer(tick, i, take, gid, words)
-            if a is None:
-                self.missing(tick, f"{words}: no GOAL_STATUS in this tick", i)
-            else:
-                self.refused(tick, i, a, words, _REASON["joint_limit"], "beyond the joint limits")
+            self.refuse_goal(tick, i, take, gid, words,
+                             "bad_value", _REASON["joint_limit"], "beyond the joint limits")
             return
         if any(near):
             # at a limit to the wire's resolution: either answer is right; follow the firmware
